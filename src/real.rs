@@ -25,8 +25,8 @@ pub trait Real:
 
     /// A literal or any `f64` value, rounded to this precision.
     fn lit(x: f64) -> Self;
-    /// A count, rounded to this precision.
-    fn from_usize(n: usize) -> Self;
+    /// A count (`usize`), rounded to this precision.
+    fn count(n: usize) -> Self;
     /// Widening (or identity) conversion to `f64`, for reports and output.
     fn to_f64(self) -> f64;
     /// Conversion to `f32`, for compact output frames.
@@ -54,7 +54,7 @@ impl Real for f32 {
         x as f32
     }
     #[inline(always)]
-    fn from_usize(n: usize) -> Self {
+    fn count(n: usize) -> Self {
         n as f32
     }
     #[inline(always)]
@@ -83,7 +83,7 @@ impl Real for f64 {
         x
     }
     #[inline(always)]
-    fn from_usize(n: usize) -> Self {
+    fn count(n: usize) -> Self {
         n as f64
     }
     #[inline(always)]

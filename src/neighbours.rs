@@ -1,0 +1,352 @@
+//! Neighbour search: a cell grid rebuilt every step by counting sort, and per-particle
+//! neighbour lists stored in fixed chunks (offsets + indices, CSR).
+//!
+//! Cells are at least one support radius wide (`SUPPORT · h_max`), so the neighbours
+//! of a particle lie in the `3^D` cells around its own. Particles `i` and `j` are
+//! neighbours when `|x_ij| ≤ SUPPORT · h_ij`, `h_ij = (h_i + h_j)/2` (the source
+//! paper's `|r_ij| ≤ h_i + h_j` for a support of `2h`). Boundary particles list only
+//! fluid neighbours: no pass needs boundary–boundary pairs.
+//!
+//! The lists are built and read chunk by chunk ([`CHUNK`] particles each), and the
+//! chunking is independent of the thread count, so every sum runs in the same order
+//! on one thread or many: results are bitwise reproducible.
+
+use crate::{Real, Vector};
+use rayon::prelude::*;
+
+/// Particles per chunk of the neighbour lists and of every parallel pass.
+pub const CHUNK: usize = 256;
+
+/// Why the neighbour grid could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GridError {
+    /// A periodic axis shorter than three cells would list some neighbours twice.
+    #[error(
+        "periodic axis {axis} is {length} m long, shorter than three support radii ({support} m each)"
+    )]
+    PeriodTooShort {
+        /// The axis.
+        axis: usize,
+        /// Its period [m].
+        length: f64,
+        /// The support radius [m].
+        support: f64,
+    },
+    /// Particles spread over far more cells than particles: one has flown away.
+    #[error("particle {particle} at {position:?} lies far outside the rest of the particles")]
+    Scattered {
+        /// The particle farthest from the centroid.
+        particle: usize,
+        /// Its position [m].
+        position: Vec<f64>,
+    },
+    /// A position is NaN or infinite.
+    #[error("particle {particle} has a non-finite position {position:?}")]
+    NonFinite {
+        /// The particle.
+        particle: usize,
+        /// Its position.
+        position: Vec<f64>,
+    },
+}
+
+/// Periodic axes: `Some((lo, hi))` wraps axis `k` onto `[lo, hi)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Periodicity<T: Real, const D: usize> {
+    /// The period interval of each axis, or `None` for an open axis.
+    pub axes: [Option<(T, T)>; D],
+}
+
+impl<T: Real, const D: usize> Default for Periodicity<T, D> {
+    fn default() -> Self {
+        Self { axes: [None; D] }
+    }
+}
+
+impl<T: Real, const D: usize> Periodicity<T, D> {
+    /// `true` when any axis is periodic.
+    pub fn any(&self) -> bool {
+        self.axes.iter().any(Option::is_some)
+    }
+
+    /// `x_i − x_j` with the minimum-image convention on periodic axes.
+    #[inline(always)]
+    pub fn separation(&self, x_i: &Vector<T, D>, x_j: &Vector<T, D>) -> Vector<T, D> {
+        let mut d = x_i - x_j;
+        for (k, axis) in self.axes.iter().enumerate() {
+            if let Some((lo, hi)) = axis {
+                let period = *hi - *lo;
+                let half = period * T::lit(0.5);
+                if d[k] > half {
+                    d[k] -= period;
+                } else if d[k] < -half {
+                    d[k] += period;
+                }
+            }
+        }
+        d
+    }
+
+    /// Wraps a position into the periodic intervals.
+    #[inline(always)]
+    pub fn wrap(&self, x: &mut Vector<T, D>) {
+        for (k, axis) in self.axes.iter().enumerate() {
+            if let Some((lo, hi)) = axis {
+                let period = *hi - *lo;
+                if x[k] >= *hi {
+                    x[k] -= period;
+                } else if x[k] < *lo {
+                    x[k] += period;
+                }
+            }
+        }
+    }
+}
+
+/// The neighbours of the particles of one chunk.
+#[derive(Clone, Debug, Default)]
+pub struct ChunkNeighbours {
+    /// `start[k]..start[k + 1]` indexes `list` for the chunk's `k`-th particle.
+    pub start: Vec<u32>,
+    /// Neighbour indices.
+    pub list: Vec<u32>,
+}
+
+impl ChunkNeighbours {
+    /// The neighbours of the chunk's `k`-th particle.
+    #[inline(always)]
+    pub fn of(&self, k: usize) -> &[u32] {
+        &self.list[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+}
+
+/// Cell grid and neighbour lists, reused from step to step without reallocating.
+#[derive(Clone, Debug, Default)]
+pub struct Neighbours<T: Real, const D: usize> {
+    cell_start: Vec<u32>,
+    sorted: Vec<u32>,
+    cell_of: Vec<u32>,
+    dims: Vec<usize>,
+    origin: Vec<T>,
+    width: Vec<T>,
+    /// Per-chunk neighbour lists.
+    pub chunks: Vec<ChunkNeighbours>,
+}
+
+impl<T: Real, const D: usize> Neighbours<T, D> {
+    /// Total number of (particle, neighbour) entries in the lists.
+    pub fn pair_count(&self) -> usize {
+        self.chunks.iter().map(|c| c.list.len()).sum()
+    }
+
+    /// Rebuilds the grid and the lists for positions `x`, smoothing lengths `h`,
+    /// support factor `support` (in units of h), with particles `n_fluid..` treated
+    /// as boundary particles.
+    ///
+    /// # Errors
+    /// [`GridError`] when a position is not finite, particles are scattered over far
+    /// more cells than there are particles, or a periodic axis is too short.
+    pub fn rebuild(
+        &mut self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        periodic: &Periodicity<T, D>,
+    ) -> Result<(), GridError> {
+        let n = x.len();
+        let h_max = h.iter().fold(T::zero(), |a, &b| a.max(b));
+        let cell = support * h_max;
+        self.layout(x, cell, periodic)?;
+        self.sort_into_cells(x);
+
+        let n_chunks = n.div_ceil(CHUNK);
+        self.chunks.resize_with(n_chunks, ChunkNeighbours::default);
+        let mut chunks = std::mem::take(&mut self.chunks);
+        let grid = &*self;
+        chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+            out.start.clear();
+            out.list.clear();
+            out.start.push(0);
+            let end = ((c + 1) * CHUNK).min(n);
+            for i in c * CHUNK..end {
+                grid.gather(i, x, h, n_fluid, support, periodic, &mut out.list);
+                out.start.push(out.list.len() as u32);
+            }
+        });
+        self.chunks = chunks;
+        Ok(())
+    }
+
+    fn layout(
+        &mut self,
+        x: &[Vector<T, D>],
+        cell: T,
+        periodic: &Periodicity<T, D>,
+    ) -> Result<(), GridError> {
+        let mut lo = [T::zero(); D];
+        let mut hi = [T::zero(); D];
+        for k in 0..D {
+            lo[k] = T::max_value().unwrap_or_else(|| T::lit(1e30));
+            hi[k] = -lo[k];
+        }
+        for (i, xi) in x.iter().enumerate() {
+            if !xi.iter().all(|c| c.finite()) {
+                return Err(GridError::NonFinite {
+                    particle: i,
+                    position: xi.iter().map(|c| c.to_f64()).collect(),
+                });
+            }
+            for k in 0..D {
+                lo[k] = lo[k].min(xi[k]);
+                hi[k] = hi[k].max(xi[k]);
+            }
+        }
+        self.dims.clear();
+        self.origin.clear();
+        self.width.clear();
+        let mut total: f64 = 1.0;
+        for k in 0..D {
+            if let Some((plo, phi)) = periodic.axes[k] {
+                let length = phi - plo;
+                let n_cells = (length / cell).floor().to_f64() as usize;
+                if n_cells < 3 {
+                    return Err(GridError::PeriodTooShort {
+                        axis: k,
+                        length: length.to_f64(),
+                        support: cell.to_f64(),
+                    });
+                }
+                self.dims.push(n_cells);
+                self.origin.push(plo);
+                self.width.push(length / T::count(n_cells));
+            } else {
+                let n_cells = ((hi[k] - lo[k]) / cell).floor().to_f64() + 1.0;
+                self.dims.push(n_cells as usize);
+                self.origin.push(lo[k]);
+                self.width.push(cell);
+            }
+            total *= self.dims[k] as f64;
+        }
+        let limit = 64.0 * x.len() as f64 + 1.0e6;
+        if total > limit {
+            return Err(scattered(x));
+        }
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn cell_coords(&self, x: &Vector<T, D>) -> [usize; D] {
+        let mut c = [0usize; D];
+        for k in 0..D {
+            let f = ((x[k] - self.origin[k]) / self.width[k]).floor().to_f64();
+            c[k] = (f.max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        c
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: &[usize; D]) -> usize {
+        let mut idx = 0;
+        for k in (0..D).rev() {
+            idx = idx * self.dims[k] + c[k];
+        }
+        idx
+    }
+
+    fn sort_into_cells(&mut self, x: &[Vector<T, D>]) {
+        let n_cells: usize = self.dims.iter().product();
+        self.cell_start.clear();
+        self.cell_start.resize(n_cells + 1, 0);
+        self.cell_of.clear();
+        for xi in x {
+            let c = self.linear(&self.cell_coords(xi));
+            self.cell_of.push(c as u32);
+        }
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.sorted.clear();
+        self.sorted.resize(x.len(), 0);
+        // A running cursor per cell, kept in `cell_start` shifted by one and restored
+        // afterwards, so the sort needs no extra buffer and stays stable.
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let slot = &mut self.cell_start[c as usize];
+            self.sorted[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        for c in (1..=n_cells).rev() {
+            self.cell_start[c] = self.cell_start[c - 1];
+        }
+        self.cell_start[0] = 0;
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn gather(
+        &self,
+        i: usize,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        periodic: &Periodicity<T, D>,
+        out: &mut Vec<u32>,
+    ) {
+        let home = self.cell_coords(&x[i]);
+        let i_is_boundary = i >= n_fluid;
+        let half = T::lit(0.5);
+        for offset in sphlab_dimensions::stencil::<D>() {
+            let mut c = [0usize; D];
+            let mut inside = true;
+            for k in 0..D {
+                let n_k = self.dims[k] as i64;
+                let mut ck = home[k] as i64 + offset[k];
+                if periodic.axes[k].is_some() {
+                    ck = ck.rem_euclid(n_k);
+                } else if ck < 0 || ck >= n_k {
+                    inside = false;
+                    break;
+                }
+                c[k] = ck as usize;
+            }
+            if !inside {
+                continue;
+            }
+            let cell = self.linear(&c);
+            let members = &self.sorted
+                [self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize];
+            for &j in members {
+                let j = j as usize;
+                if j == i || (i_is_boundary && j >= n_fluid) {
+                    continue;
+                }
+                let x_ij = periodic.separation(&x[i], &x[j]);
+                let reach = support * (h[i] + h[j]) * half;
+                if x_ij.norm_squared() <= reach * reach {
+                    out.push(j as u32);
+                }
+            }
+        }
+    }
+}
+
+fn scattered<T: Real, const D: usize>(x: &[Vector<T, D>]) -> GridError {
+    let n = T::count(x.len().max(1));
+    let centroid = x.iter().fold(Vector::<T, D>::zeros(), |a, b| a + b) / n;
+    let (particle, _) = x.iter().enumerate().fold((0, T::zero()), |best, (i, xi)| {
+        let d = (xi - centroid).norm();
+        if d > best.1 {
+            (i, d)
+        } else {
+            best
+        }
+    });
+    GridError::Scattered {
+        particle,
+        position: x[particle].iter().map(|c| c.to_f64()).collect(),
+    }
+}

@@ -1,0 +1,131 @@
+//! Particle state in structure-of-arrays form.
+//!
+//! One store holds fluid particles first (`0..n_fluid`) and boundary particles after
+//! them, so "is `j` a boundary particle" is one comparison and every pass indexes the
+//! same arrays. Boundary particles carry the index of the [`Wall`](crate::boundary::Wall)
+//! they belong to and their depth inside it (`d_B` of Morris et al. 1997).
+
+use crate::{Real, Tensor, Vector};
+
+/// Marks a fluid particle in [`Particles::wall`].
+pub const FLUID: u16 = u16::MAX;
+
+/// Per-particle state. All vectors have the same length.
+#[derive(Clone, Debug, Default)]
+pub struct Particles<T: Real, const D: usize> {
+    /// Number of fluid particles; they occupy indices `0..n_fluid`.
+    pub n_fluid: usize,
+    /// Position `x` at the current time level [m].
+    pub x: Vec<Vector<T, D>>,
+    /// Velocity `v` at the current time level (predicted) [m/s]; for boundary
+    /// particles the wall velocity.
+    pub v: Vec<Vector<T, D>>,
+    /// Density `ρ` at the current time level (predicted) [kg/m³].
+    pub rho: Vec<T>,
+    /// Pressure [Pa], from the equation of state.
+    pub p: Vec<T>,
+    /// Sound speed [m/s], from the equation of state.
+    pub c: Vec<T>,
+    /// Smoothing length `h` [m].
+    pub h: Vec<T>,
+    /// Mass [kg] (per unit length in 2-D).
+    pub m: Vec<T>,
+    /// Wall index for boundary particles, [`FLUID`] for fluid ones.
+    pub wall: Vec<u16>,
+    /// Depth of a boundary particle inside its wall [m]; 0 for fluid.
+    pub depth: Vec<T>,
+    /// Stable identifier: the particle's index at creation.
+    pub id: Vec<u32>,
+    /// Velocity at the last half step `v^{n−1/2}` (leapfrog state).
+    pub v_half: Vec<Vector<T, D>>,
+    /// Density at the last half step `ρ^{n−1/2}`.
+    pub rho_half: Vec<T>,
+    /// Density rate `dρ/dt` from the latest derivative evaluation.
+    pub drho: Vec<T>,
+    /// Acceleration `dv/dt` from the latest derivative evaluation.
+    pub dv: Vec<Vector<T, D>>,
+    /// Deviatoric strain-rate tensor ε (eqs. 13–14, corrected) [1/s].
+    pub strain: Vec<Tensor<T, D>>,
+    /// Whether a fluid particle has ever left the tank.
+    pub leaked: Vec<bool>,
+}
+
+/// A particle to add to a store: initial position, velocity, density, mass, h.
+#[derive(Clone, Copy, Debug)]
+pub struct Seed<T: Real, const D: usize> {
+    /// Position [m].
+    pub x: Vector<T, D>,
+    /// Velocity [m/s].
+    pub v: Vector<T, D>,
+    /// Density [kg/m³].
+    pub rho: T,
+    /// Mass [kg].
+    pub m: T,
+    /// Smoothing length [m].
+    pub h: T,
+}
+
+impl<T: Real, const D: usize> Particles<T, D> {
+    /// Builds a store from fluid seeds and boundary seeds with their wall index and depth.
+    pub fn new(fluid: &[Seed<T, D>], boundary: &[(Seed<T, D>, u16, T)]) -> Self {
+        let n = fluid.len() + boundary.len();
+        let mut s = Self {
+            n_fluid: fluid.len(),
+            ..Self::default()
+        };
+        let all = fluid
+            .iter()
+            .map(|f| (f, FLUID, T::zero()))
+            .chain(boundary.iter().map(|(b, w, d)| (b, *w, *d)));
+        for (k, (seed, wall, depth)) in all.enumerate() {
+            s.x.push(seed.x);
+            s.v.push(seed.v);
+            s.rho.push(seed.rho);
+            s.m.push(seed.m);
+            s.h.push(seed.h);
+            s.wall.push(wall);
+            s.depth.push(depth);
+            s.id.push(k as u32);
+        }
+        s.p = vec![T::zero(); n];
+        s.c = vec![T::zero(); n];
+        s.v_half = s.v.clone();
+        s.rho_half = s.rho.clone();
+        s.drho = vec![T::zero(); n];
+        s.dv = vec![Vector::zeros(); n];
+        s.strain = vec![Tensor::zeros(); n];
+        s.leaked = vec![false; n];
+        s
+    }
+
+    /// Total number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// `true` when the store is empty.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Number of boundary particles.
+    pub fn n_boundary(&self) -> usize {
+        self.len() - self.n_fluid
+    }
+
+    /// `true` for a fluid particle.
+    #[inline(always)]
+    pub fn is_fluid(&self, i: usize) -> bool {
+        i < self.n_fluid
+    }
+
+    /// Total momentum of the fluid, summed in index order (reproducible).
+    pub fn fluid_momentum(&self) -> Vector<T, D> {
+        (0..self.n_fluid).fold(Vector::zeros(), |acc, i| acc + self.v[i] * self.m[i])
+    }
+
+    /// Total fluid mass, summed in index order.
+    pub fn fluid_mass(&self) -> T {
+        self.m[..self.n_fluid].iter().fold(T::zero(), |a, &m| a + m)
+    }
+}

@@ -1,0 +1,295 @@
+//! The pair passes: continuity and strain rate (pass A), momentum (pass B).
+//!
+//! Each pass is a gather: particle `i` sums over its neighbour list and writes only
+//! its own outputs, so the passes run in parallel without locks or atomics and give
+//! the same bits on any number of threads.
+//!
+//! Convention: `x_ij = x_i − x_j`, `v_ij = v_i − v_j`, `grad_w = ∇_i W(x_ij, h_ij)`,
+//! `h_ij = (h_i + h_j)/2`, which keeps every pair force antisymmetric.
+
+use crate::boundary::{BoundaryModel, Wall, WallParams};
+use crate::eos::Tait;
+use crate::kernel::Kernel;
+use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
+use crate::viscosity::{ViscosityOperator, ViscousPair};
+use crate::{Real, Tensor, Vector};
+use rayon::prelude::*;
+
+/// Monaghan's artificial viscosity (eqs. 15–16).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArtificialViscosity<T> {
+    /// Linear (bulk) coefficient α; the paper uses 1.
+    pub alpha: T,
+    /// Quadratic (von Neumann–Richtmyer) coefficient β; the paper uses 1.
+    pub beta: T,
+    /// Regularisation ε of `µ_ij = h v·r / (r² + ε² h²)`; the paper uses 0.1.
+    pub epsilon: T,
+}
+
+/// Every physical parameter the passes read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics<T: Real, const D: usize> {
+    /// Equation of state.
+    pub eos: Tait<T>,
+    /// Dynamic viscosity µ [Pa·s].
+    pub mu: T,
+    /// Body force per unit mass [m/s²] (gravity: `(0, −g)`).
+    pub body_force: Vector<T, D>,
+    /// Artificial viscosity.
+    pub av: ArtificialViscosity<T>,
+    /// Wall parameters.
+    pub walls: WallParams<T>,
+}
+
+/// Read-only view of the fields the passes need.
+#[derive(Clone, Copy)]
+pub struct Fields<'a, T: Real, const D: usize> {
+    /// Number of fluid particles (they come first).
+    pub n_fluid: usize,
+    /// Positions.
+    pub x: &'a [Vector<T, D>],
+    /// Velocities (wall velocity for boundary particles).
+    pub v: &'a [Vector<T, D>],
+    /// Densities.
+    pub rho: &'a [T],
+    /// Pressures.
+    pub p: &'a [T],
+    /// Sound speeds.
+    pub c: &'a [T],
+    /// Smoothing lengths.
+    pub h: &'a [T],
+    /// Masses.
+    pub m: &'a [T],
+    /// Wall index of boundary particles.
+    pub wall: &'a [u16],
+    /// Depth of boundary particles inside their wall.
+    pub depth: &'a [T],
+    /// Strain rates (read by pass B).
+    pub strain: &'a [Tensor<T, D>],
+    /// Wall geometry.
+    pub walls: &'a [Wall<T, D>],
+    /// Periodic axes.
+    pub periodic: &'a Periodicity<T, D>,
+}
+
+/// Smallest separation treated as distinct: coincident particles exert no force
+/// (the kernel gradient vanishes at r = 0).
+#[inline(always)]
+fn tiny<T: Real>(h: T) -> T {
+    h * T::lit(1e-9)
+}
+
+/// Pass A: density rate (eq. 12) for every particle and, when `V` needs it, the
+/// deviatoric strain rate. Boundary particles gather from fluid neighbours only.
+pub fn continuity_and_strain<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    drho: &mut [T],
+    strain: &mut [Tensor<T, D>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    drho.par_chunks_mut(CHUNK)
+        .zip(strain.par_chunks_mut(CHUNK))
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, ((drho, strain), list))| {
+            for (k, (drho_i, strain_i)) in drho.iter_mut().zip(strain.iter_mut()).enumerate() {
+                let i = c * CHUNK + k;
+                let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                *drho_i = d;
+                *strain_i = s;
+            }
+        });
+}
+
+#[inline(always)]
+fn pass_a_particle<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: &[u32],
+) -> (T, Tensor<T, D>)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    let half = T::lit(0.5);
+    let x_i = f.x[i];
+    let v_i = f.v[i];
+    let h_i = f.h[i];
+    let fluid_i = i < f.n_fluid;
+    let mut drho = T::zero();
+    let mut grad_v = Tensor::<T, D>::zeros();
+    for &j in neighbours {
+        let j = j as usize;
+        let x_ij = f.periodic.separation(&x_i, &f.x[j]);
+        let r = x_ij.norm();
+        let h_ij = (h_i + f.h[j]) * half;
+        if r <= tiny(h_ij) {
+            continue;
+        }
+        let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+        let v_ij = v_i - f.v[j];
+        drho += f.m[j] * v_ij.dot(&grad);
+        if V::NEEDS_STRAIN {
+            // v_ji as the viscous terms see it: across a wall, the extrapolated
+            // (no-slip) velocity of the boundary particle.
+            let v_ji = if fluid_i && j >= f.n_fluid {
+                let wall = &f.walls[f.wall[j] as usize];
+                let d_a = if B::NEEDS_WALL_DISTANCE {
+                    wall.distance(&x_i)
+                } else {
+                    T::zero()
+                };
+                -B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], &phys.walls)
+            } else if !fluid_i {
+                let wall = &f.walls[f.wall[i] as usize];
+                let d_a = if B::NEEDS_WALL_DISTANCE {
+                    wall.distance(&f.x[j])
+                } else {
+                    T::zero()
+                };
+                B::viscous_relative_velocity(&f.v[j], &v_i, d_a, f.depth[i], &phys.walls)
+            } else {
+                -v_ij
+            };
+            grad_v += (v_ji * (f.m[j] / f.rho[j])) * grad.transpose();
+        }
+    }
+    let strain = if V::NEEDS_STRAIN {
+        let trace = grad_v.trace();
+        let mut s = grad_v + grad_v.transpose();
+        let iso = trace * T::lit(2.0) / T::count(D);
+        for a in 0..D {
+            s[(a, a)] -= iso;
+        }
+        s
+    } else {
+        Tensor::zeros()
+    };
+    (drho, strain)
+}
+
+/// Pass B: acceleration of every fluid particle (eq. 11 with artificial viscosity,
+/// the chosen viscosity operator, the wall force of `B` and the body force).
+/// Entries for boundary particles are set to zero.
+pub fn momentum<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    dv: &mut [Vector<T, D>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    dv.par_chunks_mut(CHUNK)
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, (dv, list))| {
+            for (k, dv_i) in dv.iter_mut().enumerate() {
+                let i = c * CHUNK + k;
+                *dv_i = if i < f.n_fluid {
+                    pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k))
+                } else {
+                    Vector::zeros()
+                };
+            }
+        });
+}
+
+#[inline(always)]
+fn pass_b_particle<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: &[u32],
+) -> Vector<T, D>
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    let half = T::lit(0.5);
+    let av = phys.av;
+    let x_i = f.x[i];
+    let v_i = f.v[i];
+    let h_i = f.h[i];
+    let rho_i = f.rho[i];
+    let c_i = f.c[i];
+    let p_i = f.p[i] / (rho_i * rho_i);
+    let zero_strain = Tensor::<T, D>::zeros();
+    let strain_i = if V::NEEDS_STRAIN {
+        &f.strain[i]
+    } else {
+        &zero_strain
+    };
+    let mut acc = Vector::<T, D>::zeros();
+    for &j in neighbours {
+        let j = j as usize;
+        let x_ij = f.periodic.separation(&x_i, &f.x[j]);
+        let r2 = x_ij.norm_squared();
+        let r = r2.sqrt();
+        let h_ij = (h_i + f.h[j]) * half;
+        if r <= tiny(h_ij) {
+            continue;
+        }
+        let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+        let rho_j = f.rho[j];
+        let v_ij = v_i - f.v[j];
+        let vr = v_ij.dot(&x_ij);
+        let pi_ij = if vr < T::zero() {
+            let mu_ij = h_ij * vr / (r2 + av.epsilon * av.epsilon * h_ij * h_ij);
+            let c_mean = (c_i + f.c[j]) * half;
+            let rho_mean = (rho_i + rho_j) * half;
+            (-av.alpha * c_mean * mu_ij + av.beta * mu_ij * mu_ij) / rho_mean
+        } else {
+            T::zero()
+        };
+        let m_j = f.m[j];
+        acc -= grad * (m_j * (p_i + f.p[j] / (rho_j * rho_j) + pi_ij));
+        let boundary_j = j >= f.n_fluid;
+        if V::NEEDS_STRAIN || V::NEEDS_VELOCITY {
+            let v_visc = if V::NEEDS_VELOCITY && boundary_j {
+                let d_a = if B::NEEDS_WALL_DISTANCE {
+                    f.walls[f.wall[j] as usize].distance(&x_i)
+                } else {
+                    T::zero()
+                };
+                B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], &phys.walls)
+            } else {
+                v_ij
+            };
+            let pair = ViscousPair {
+                x_ij: &x_ij,
+                grad_w: &grad,
+                r2,
+                h_ij,
+                v_ij: v_visc,
+                rho_i,
+                rho_j,
+                m_j,
+                strain_i,
+                strain_j: if V::NEEDS_STRAIN {
+                    &f.strain[j]
+                } else {
+                    &zero_strain
+                },
+            };
+            acc += V::acceleration(&pair, phys.mu);
+        }
+        if boundary_j {
+            acc += B::wall_acceleration(&x_ij, r, &phys.walls);
+        }
+    }
+    acc + phys.body_force
+}
