@@ -1,6 +1,7 @@
 //! sphlab: weakly-compressible SPH for free-surface flows.
 #![doc = "(crate tutorial: written with the solver)"]
 
+pub mod case;
 pub mod kernel;
 pub mod real;
 

@@ -1,0 +1,571 @@
+//! Case files: what to simulate, read from TOML, defaulted and validated.
+//!
+//! A case file names its model choices as strings (`kernel = "wendland_c2"`) and gives
+//! every physical parameter in SI units. This module knows nothing of the solver: it
+//! parses the text, fills in the paper's defaults for whatever is missing, rejects
+//! anything non-physical with a message naming the key and what is allowed, and hands
+//! out plain `f64` values and name enums. The solver maps those onto its generic types
+//! with one `match` at the edge.
+//!
+//! ```
+//! use sphlab::case::{Case, KernelName};
+//!
+//! let text = "kernel = \"wendland_c2\"\n[time]\nend = 1.0\n";
+//! let case = Case::from_toml_str(text).unwrap();
+//! assert_eq!(case.kernel, KernelName::WendlandC2);
+//! assert_eq!(case.particles_per_depth(), 53); // the "medium" preset
+//! ```
+//!
+//! Every key, its default and its allowed range are listed, with comments, in
+//! `cases/dam_break_wet_bed.toml` (embedded here as [`DAM_BREAK_WET_BED`]).
+
+mod parse;
+mod validate;
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The paper's dam break over a wet bed, every key at its default: the case a user
+/// copies and edits.
+pub const DAM_BREAK_WET_BED: &str = include_str!("../../cases/dam_break_wet_bed.toml");
+/// Water at rest in a 2-D tank: the hydrostatic check.
+pub const HYDROSTATIC_2D: &str = include_str!("../../cases/hydrostatic_2d.toml");
+/// Water at rest in a small 3-D tank, coarse enough for the test suite.
+pub const HYDROSTATIC_3D: &str = include_str!("../../cases/hydrostatic_3d.toml");
+
+/// Why a case could not be read. Every variant means "bad input": the binary exits
+/// with [`CaseError::exit_code`] before doing any work.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    /// The case file could not be read.
+    #[error("cannot read case file `{}`: {source}", path.display())]
+    Io {
+        /// The file that was asked for.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML (toml's message, with line, column and the line).
+    #[error("case file is not valid TOML: {message}")]
+    Parse {
+        /// toml's own message.
+        message: String,
+    },
+    /// A key holds a value of the wrong type or outside its allowed range.
+    #[error("{key}: {message}")]
+    Invalid {
+        /// Dotted path of the offending key, e.g. `fluid.viscosity`.
+        key: String,
+        /// What is wrong and what is allowed, e.g. `must be >= 0 (got -1)`.
+        message: String,
+    },
+    /// A key that the schema does not have, in the file or in a `--set`.
+    #[error("{key}: unknown key, allowed here: {allowed}")]
+    UnknownKey {
+        /// Dotted path of the unknown key.
+        key: String,
+        /// The keys allowed at that place, comma separated.
+        allowed: String,
+    },
+}
+
+impl CaseError {
+    /// The process exit status for this error: 2, "bad input", for every variant.
+    pub const fn exit_code(&self) -> i32 {
+        2
+    }
+
+    /// The dotted key this error is about, where there is one.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { key, .. } | Self::UnknownKey { key, .. } => Some(key),
+            Self::Io { .. } | Self::Parse { .. } => None,
+        }
+    }
+
+    pub(crate) fn invalid(key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// A closed set of names a case file may use for a choice.
+pub trait Name: Copy + Sized + 'static {
+    /// Every value, in the order the docs list them.
+    const ALL: &'static [Self];
+    /// The string a case file uses.
+    fn as_str(self) -> &'static str;
+
+    /// The value a case-file string names, if any.
+    fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|v| v.as_str() == name)
+    }
+
+    /// The allowed strings, comma separated, for error messages.
+    fn allowed() -> String {
+        Self::ALL
+            .iter()
+            .map(|v| v.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+macro_rules! names {
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident => $text:literal, )+
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        pub enum $name {
+            $( $(#[$vmeta])* #[serde(rename = $text)] $variant, )+
+        }
+
+        impl $name {
+            /// The string a case file uses for this value.
+            pub const fn as_str(self) -> &'static str {
+                match self {
+                    $( Self::$variant => $text, )+
+                }
+            }
+        }
+
+        impl Name for $name {
+            const ALL: &'static [Self] = &[$( Self::$variant, )+];
+            fn as_str(self) -> &'static str {
+                $name::as_str(self)
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    };
+}
+
+names! {
+    /// Floating-point type the solver runs in.
+    pub enum Precision {
+        /// Single precision.
+        F32 => "f32",
+        /// Double precision (the default).
+        F64 => "f64",
+    }
+}
+
+names! {
+    /// Smoothing kernel.
+    pub enum KernelName {
+        /// Monaghan's cubic spline, the paper's kernel (8).
+        CubicSpline => "cubic_spline",
+        /// Wendland's C2 kernel.
+        WendlandC2 => "wendland_c2",
+        /// Schoenberg's quintic spline.
+        QuinticSpline => "quintic_spline",
+    }
+}
+
+names! {
+    /// Solid-wall model.
+    pub enum BoundaryName {
+        /// Morris et al. (1997) wall particles with extrapolated no-slip velocity.
+        Morris => "morris",
+        /// Monaghan (1994) one-layer wall particles with a Lennard-Jones repulsion.
+        Monaghan => "monaghan",
+        /// Elastic reflection of particles leaving the domain.
+        Reflective => "reflective",
+    }
+}
+
+names! {
+    /// Physical viscosity operator (the artificial viscosity is configured apart).
+    pub enum ViscosityName {
+        /// Deviatoric strain-rate tensor, the paper's (11), (13), (14).
+        Tensor => "tensor",
+        /// Laplacian form of Morris, Fox & Zhu (1997).
+        Laplacian => "laplacian",
+        /// No physical viscosity.
+        None => "none",
+    }
+}
+
+names! {
+    /// Which initial configuration `[geometry]` describes.
+    pub enum GeometryKind {
+        /// A gate-held water column released over a wet (or dry) bed.
+        DamBreak => "dam_break",
+        /// Water at rest in a closed tank.
+        Hydrostatic => "hydrostatic",
+    }
+}
+
+names! {
+    /// Resolution preset: particles across the reference depth.
+    pub enum Preset {
+        /// 35 particles across the reference depth.
+        Coarse => "coarse",
+        /// 53 particles across the reference depth.
+        Medium => "medium",
+        /// 71 particles across the reference depth.
+        Fine => "fine",
+    }
+}
+
+names! {
+    /// How the Tait stiffness `B` depends on position.
+    pub enum Stiffness {
+        /// The paper's (10): `B = f ρ0 g (H − y) / γ`.
+        Depth => "depth",
+        /// The common constant form: `B = f ρ0 g H / γ`.
+        Constant => "constant",
+    }
+}
+
+impl Preset {
+    /// Particles across the reference depth for this preset.
+    pub const fn particles_per_depth(self) -> u32 {
+        match self {
+            Self::Coarse => 35,
+            Self::Medium => 53,
+            Self::Fine => 71,
+        }
+    }
+}
+
+/// A complete, validated case: everything a run needs, in SI units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Case {
+    /// Name of the case, used for output.
+    pub name: String,
+    /// Spatial dimension, 2 or 3.
+    pub dimension: usize,
+    /// Floating-point type of the run.
+    pub precision: Precision,
+    /// Smoothing kernel.
+    pub kernel: KernelName,
+    /// Solid-wall model.
+    pub boundary: BoundaryName,
+    /// Physical viscosity operator.
+    pub viscosity: ViscosityName,
+    /// Worker threads; 0 means all cores.
+    pub threads: usize,
+    /// Tank and initial water.
+    pub geometry: Geometry,
+    /// Particle spacing and smoothing length.
+    pub resolution: Resolution,
+    /// Fluid properties and gravity.
+    pub fluid: Fluid,
+    /// Tait equation of state.
+    pub eos: Eos,
+    /// Monaghan artificial viscosity (15), (16).
+    pub artificial_viscosity: ArtificialViscosity,
+    /// Wall-model parameters.
+    pub walls: Walls,
+    /// Time span and step control.
+    pub time: Time,
+    /// What a run writes.
+    pub output: Output,
+}
+
+/// Tank and initial water, by kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Geometry {
+    /// A gate-held column released over a wet bed.
+    DamBreak(DamBreak),
+    /// Water at rest in a closed tank.
+    Hydrostatic(Hydrostatic),
+}
+
+/// Dam break over a wet bed (SPEC §8). Lengths in m, x along the tank from the back
+/// wall, y up from the floor, z across (3-D only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DamBreak {
+    /// Inner length of the tank along x, m.
+    pub tank_length: f64,
+    /// Wall height, m.
+    pub tank_height: f64,
+    /// Inner width along z, m (3-D only).
+    pub tank_width: f64,
+    /// Gate position measured from the back wall, m.
+    pub reservoir_length: f64,
+    /// Water depth behind the gate, m: the reference depth.
+    pub reservoir_depth: f64,
+    /// Depth of the downstream layer (the wet bed), m; 0 is a dry bed.
+    pub layer_depth: f64,
+    /// Upward gate speed, m/s.
+    pub gate_speed: f64,
+}
+
+/// Water at rest in a closed tank. Lengths in m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hydrostatic {
+    /// Inner length of the tank along x, m.
+    pub tank_length: f64,
+    /// Wall height, m.
+    pub tank_height: f64,
+    /// Inner width along z, m (3-D only).
+    pub tank_width: f64,
+    /// Water depth, m: the reference depth.
+    pub depth: f64,
+}
+
+impl Geometry {
+    /// Which kind of geometry this is.
+    pub const fn kind(&self) -> GeometryKind {
+        match self {
+            Self::DamBreak(_) => GeometryKind::DamBreak,
+            Self::Hydrostatic(_) => GeometryKind::Hydrostatic,
+        }
+    }
+
+    /// Inner tank length along x, m.
+    pub const fn tank_length(&self) -> f64 {
+        match self {
+            Self::DamBreak(g) => g.tank_length,
+            Self::Hydrostatic(g) => g.tank_length,
+        }
+    }
+
+    /// Wall height, m.
+    pub const fn tank_height(&self) -> f64 {
+        match self {
+            Self::DamBreak(g) => g.tank_height,
+            Self::Hydrostatic(g) => g.tank_height,
+        }
+    }
+
+    /// Inner tank width along z, m (used in 3-D only).
+    pub const fn tank_width(&self) -> f64 {
+        match self {
+            Self::DamBreak(g) => g.tank_width,
+            Self::Hydrostatic(g) => g.tank_width,
+        }
+    }
+
+    /// The depth the resolution is counted across and the EOS's `H`:
+    /// `reservoir_depth` for a dam break, `depth` for a hydrostatic tank, m.
+    pub const fn reference_depth(&self) -> f64 {
+        match self {
+            Self::DamBreak(g) => g.reservoir_depth,
+            Self::Hydrostatic(g) => g.depth,
+        }
+    }
+}
+
+/// Particle spacing and smoothing length.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    /// Named resolution.
+    pub preset: Preset,
+    /// Explicit particle count across the reference depth; wins over `preset`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particles_per_depth: Option<u32>,
+    /// `h / dx`.
+    pub smoothing_ratio: f64,
+}
+
+/// Fluid properties and gravity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    /// Reference density ρ0, kg/m³.
+    pub density: f64,
+    /// Dynamic viscosity µ, Pa·s.
+    pub viscosity: f64,
+    /// Gravitational acceleration, m/s², acting along −y.
+    pub gravity: f64,
+}
+
+/// Tait equation of state (9), (10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Eos {
+    /// Exponent γ.
+    pub gamma: f64,
+    /// Depth-dependent (the paper's) or constant stiffness.
+    pub stiffness: Stiffness,
+    /// `f` in `B = f ρ0 g H / γ`, i.e. `c0² = f g H`.
+    pub stiffness_factor: f64,
+}
+
+/// Monaghan artificial viscosity (15), (16).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArtificialViscosity {
+    /// Linear (bulk) coefficient α.
+    pub alpha: f64,
+    /// Quadratic (von Neumann–Richtmyer) coefficient β.
+    pub beta: f64,
+    /// Singularity guard ε in `|r|² + ε² h²`.
+    pub epsilon: f64,
+}
+
+/// Wall-model parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walls {
+    /// Monaghan LJ strength `D = lj_factor · g · H`.
+    pub lj_factor: f64,
+    /// Morris cap on `1 + d_B / d_a`.
+    pub beta_max: f64,
+}
+
+/// Time span and step control.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// End time, s.
+    pub end: f64,
+    /// Courant number C of (20).
+    pub cfl: f64,
+    /// Fixed time step, s; `None` for the adaptive step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+}
+
+/// What a run writes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Interval between frames (VTK, CSV rows), s.
+    pub frame_interval: f64,
+    /// Times of PNG snapshots, s.
+    pub snapshots: Vec<f64>,
+    /// Write VTK frames and a `.pvd` series.
+    pub vtk: bool,
+    /// Write PNG pictures.
+    pub png: bool,
+}
+
+impl Case {
+    /// Reads, defaults and validates a case from TOML text.
+    ///
+    /// # Errors
+    /// [`CaseError::Parse`] if the text is not TOML, [`CaseError::UnknownKey`] for a
+    /// key the schema lacks, [`CaseError::Invalid`] for a wrong type or a
+    /// non-physical value.
+    pub fn from_toml_str(text: &str) -> Result<Self, CaseError> {
+        Self::from_toml_str_with_overrides(text, &[])
+    }
+
+    /// As [`Case::from_toml_str`], after applying `--set KEY=VALUE` overrides.
+    ///
+    /// Each `KEY` is a dotted path (`time.end`, `resolution.preset`). `VALUE` is read
+    /// as a TOML value (number, boolean, array, quoted string) and, failing that, taken
+    /// as a bare string, so `resolution.preset=fine` works.
+    ///
+    /// Shortening a run with `time.end` (and no `output.snapshots` override) drops
+    /// the file's snapshot times after the new end, so `--set time.end=0.1` works on
+    /// the paper's case; a file whose own snapshots pass its own end is still an error.
+    ///
+    /// # Errors
+    /// As [`Case::from_toml_str`]; also [`CaseError::UnknownKey`] for a `KEY` that is
+    /// not in the schema.
+    pub fn from_toml_str_with_overrides(
+        text: &str,
+        overrides: &[(String, String)],
+    ) -> Result<Self, CaseError> {
+        let mut table: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| CaseError::Parse {
+                    message: e.to_string().trim_end().to_owned(),
+                })?;
+        for (key, value) in overrides {
+            parse::apply_override(&mut table, key, value)?;
+        }
+        let mut case = parse::build(table)?;
+        let sets = |key: &str| overrides.iter().any(|(k, _)| k.trim() == key);
+        if sets("time.end") && !sets("output.snapshots") {
+            case.output.snapshots.retain(|&t| t <= case.time.end);
+        }
+        case.validate()?;
+        Ok(case)
+    }
+
+    /// Reads, defaults and validates a case file.
+    ///
+    /// # Errors
+    /// [`CaseError::Io`], naming the path, if the file cannot be read; otherwise as
+    /// [`Case::from_toml_str`].
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, CaseError> {
+        Self::from_file_with_overrides(path, &[])
+    }
+
+    /// Reads a case file and applies `--set` overrides, as
+    /// [`Case::from_toml_str_with_overrides`].
+    ///
+    /// # Errors
+    /// [`CaseError::Io`], naming the path, if the file cannot be read; otherwise as
+    /// [`Case::from_toml_str_with_overrides`].
+    pub fn from_file_with_overrides(
+        path: impl AsRef<Path>,
+        overrides: &[(String, String)],
+    ) -> Result<Self, CaseError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_toml_str_with_overrides(&text, overrides)
+    }
+
+    /// The paper's dam break over a wet bed, [`DAM_BREAK_WET_BED`].
+    pub fn default_dam_break() -> Self {
+        // The embedded file is checked by a unit test, so this cannot fail.
+        Self::from_toml_str(DAM_BREAK_WET_BED).expect("embedded dam-break case is valid")
+    }
+
+    /// Particles across the reference depth: the explicit `particles_per_depth`
+    /// if given, else the preset's.
+    pub fn particles_per_depth(&self) -> u32 {
+        self.resolution
+            .particles_per_depth
+            .unwrap_or_else(|| self.resolution.preset.particles_per_depth())
+    }
+
+    /// The depth the resolution is counted across and the EOS's `H`, m.
+    pub fn reference_depth(&self) -> f64 {
+        self.geometry.reference_depth()
+    }
+
+    /// Initial particle spacing `dx = reference_depth / particles_per_depth`, m.
+    pub fn spacing(&self) -> f64 {
+        self.reference_depth() / f64::from(self.particles_per_depth())
+    }
+
+    /// Initial smoothing length `h = smoothing_ratio · dx`, m.
+    pub fn smoothing_length(&self) -> f64 {
+        self.resolution.smoothing_ratio * self.spacing()
+    }
+}
+
+/// Splits a `--set` argument `KEY=VALUE` at the first `=`.
+///
+/// # Errors
+/// [`CaseError::Invalid`] when there is no `=` or the key is empty.
+pub fn parse_set(arg: &str) -> Result<(String, String), CaseError> {
+    match arg.split_once('=') {
+        Some((key, value)) if !key.trim().is_empty() => {
+            Ok((key.trim().to_owned(), value.trim().to_owned()))
+        }
+        _ => Err(CaseError::invalid(
+            arg,
+            "a --set argument must be KEY=VALUE, e.g. time.end=0.1",
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests;

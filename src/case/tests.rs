@@ -1,0 +1,258 @@
+use super::*;
+
+fn set(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
+}
+
+#[test]
+fn every_case_file_parses_and_validates() {
+    for (file, text) in [
+        ("dam_break_wet_bed.toml", DAM_BREAK_WET_BED),
+        ("hydrostatic_2d.toml", HYDROSTATIC_2D),
+        ("hydrostatic_3d.toml", HYDROSTATIC_3D),
+    ] {
+        let case = Case::from_toml_str(text).unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert_eq!(format!("{}.toml", case.name), file);
+    }
+}
+
+#[test]
+fn empty_file_is_the_papers_dam_break() {
+    let empty = Case::from_toml_str("").unwrap();
+    assert_eq!(empty, Case::default_dam_break());
+}
+
+#[test]
+fn defaults_are_the_papers() {
+    let case = Case::default_dam_break();
+    assert_eq!(case.dimension, 2);
+    assert_eq!(case.precision, Precision::F64);
+    assert_eq!(case.kernel, KernelName::CubicSpline);
+    assert_eq!(case.boundary, BoundaryName::Morris);
+    assert_eq!(case.viscosity, ViscosityName::Tensor);
+    assert_eq!(case.threads, 0);
+    let Geometry::DamBreak(g) = &case.geometry else {
+        panic!("default geometry is a dam break");
+    };
+    assert_eq!(
+        (g.tank_length, g.tank_height, g.tank_width),
+        (1.5, 0.3, 0.1)
+    );
+    assert_eq!(
+        (
+            g.reservoir_length,
+            g.reservoir_depth,
+            g.layer_depth,
+            g.gate_speed
+        ),
+        (0.38, 0.15, 0.018, 1.5)
+    );
+    assert_eq!(case.resolution.preset, Preset::Medium);
+    assert_eq!(case.resolution.particles_per_depth, None);
+    assert_eq!(case.resolution.smoothing_ratio, 1.3);
+    assert_eq!(
+        (case.fluid.density, case.fluid.viscosity, case.fluid.gravity),
+        (1000.0, 3.2e-3, 9.81)
+    );
+    assert_eq!(case.eos.gamma, 7.0);
+    assert_eq!(case.eos.stiffness, Stiffness::Depth);
+    assert_eq!(case.eos.stiffness_factor, 200.0);
+    let av = &case.artificial_viscosity;
+    assert_eq!((av.alpha, av.beta, av.epsilon), (1.0, 1.0, 0.1));
+    assert_eq!((case.walls.lj_factor, case.walls.beta_max), (5.0, 1.5));
+    assert_eq!(
+        (case.time.end, case.time.cfl, case.time.dt),
+        (0.6, 0.25, None)
+    );
+    assert_eq!(case.output.frame_interval, 0.02);
+    assert_eq!(
+        case.output.snapshots,
+        [0.156, 0.219, 0.281, 0.343, 0.406, 0.468, 0.531]
+    );
+    assert!(case.output.vtk && case.output.png);
+    assert_eq!(case.reference_depth(), 0.15);
+    assert_eq!(case.spacing(), 0.15 / 53.0);
+    assert_eq!(case.smoothing_length(), 1.3 * (0.15 / 53.0));
+}
+
+#[test]
+fn hydrostatic_kind_has_its_own_defaults() {
+    let case = Case::from_toml_str("[geometry]\nkind = \"hydrostatic\"\n").unwrap();
+    assert_eq!(
+        case.geometry,
+        Geometry::Hydrostatic(Hydrostatic {
+            tank_length: 0.4,
+            tank_height: 0.4,
+            tank_width: 0.2,
+            depth: 0.2,
+        })
+    );
+    assert_eq!(case.name, "hydrostatic");
+    assert_eq!(case.fluid.viscosity, 1e-3);
+    assert_eq!(case.time.end, 1.0);
+    assert!(case.output.snapshots.is_empty());
+    assert_eq!(case.boundary, BoundaryName::Morris);
+    assert_eq!(case.kernel, KernelName::CubicSpline);
+    assert_eq!(case.reference_depth(), 0.2);
+}
+
+#[test]
+fn hydrostatic_3d_is_small() {
+    let case = Case::from_toml_str(HYDROSTATIC_3D).unwrap();
+    assert_eq!(case.dimension, 3);
+    assert_eq!(case.particles_per_depth(), 10);
+    assert_eq!(case.spacing(), 0.005);
+    assert_eq!(case.time.end, 0.5);
+}
+
+#[test]
+fn presets_give_35_53_71() {
+    for (preset, n) in [("coarse", 35), ("medium", 53), ("fine", 71)] {
+        let text = format!("[resolution]\npreset = \"{preset}\"\n");
+        assert_eq!(Case::from_toml_str(&text).unwrap().particles_per_depth(), n);
+    }
+    let text = "[resolution]\npreset = \"fine\"\nparticles_per_depth = 20\n";
+    assert_eq!(Case::from_toml_str(text).unwrap().particles_per_depth(), 20);
+}
+
+#[test]
+fn set_overrides_numbers_and_bare_strings() {
+    let overrides = set(&[
+        ("time.end", "0.1"),
+        ("resolution.preset", "fine"),
+        ("kernel", "\"wendland_c2\""),
+        ("output.snapshots", "[0.05, 0.1]"),
+        ("output.png", "false"),
+        ("resolution.particles_per_depth", "40"),
+        ("time.dt", "1e-5"),
+    ]);
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides).unwrap();
+    assert_eq!(case.time.end, 0.1);
+    assert_eq!(case.resolution.preset, Preset::Fine);
+    assert_eq!(case.kernel, KernelName::WendlandC2);
+    assert_eq!(case.output.snapshots, [0.05, 0.1]);
+    assert!(!case.output.png);
+    assert_eq!(case.particles_per_depth(), 40);
+    assert_eq!(case.time.dt, Some(1e-5));
+}
+
+#[test]
+fn set_preset_and_end() {
+    let case = Case::from_toml_str_with_overrides(
+        DAM_BREAK_WET_BED,
+        &set(&[("resolution.preset", "fine")]),
+    )
+    .unwrap();
+    assert_eq!(case.particles_per_depth(), 71);
+    // The embedded file's snapshots reach 0.531 s: a shorter run drops those after
+    // its end, unless the snapshots are set too.
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &set(&[("time.end", "0.3")]))
+        .unwrap();
+    assert_eq!(case.time.end, 0.3);
+    assert_eq!(case.output.snapshots, [0.156, 0.219, 0.281]);
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &set(&[("time.end", "0.1")]))
+        .unwrap();
+    assert_eq!(case.time.end, 0.1);
+    assert!(case.output.snapshots.is_empty());
+    let err = Case::from_toml_str_with_overrides(
+        DAM_BREAK_WET_BED,
+        &set(&[("time.end", "0.1"), ("output.snapshots", "[0.2]")]),
+    )
+    .unwrap_err();
+    assert_eq!(err.key(), Some("output.snapshots"));
+    let case = Case::from_toml_str_with_overrides(
+        DAM_BREAK_WET_BED,
+        &set(&[("time.end", "0.1"), ("output.snapshots", "[]")]),
+    )
+    .unwrap();
+    assert_eq!(case.time.end, 0.1);
+}
+
+#[test]
+fn set_into_an_omitted_section_creates_it() {
+    let case = Case::from_toml_str_with_overrides("", &set(&[("walls.beta_max", "2")])).unwrap();
+    assert_eq!(case.walls.beta_max, 2.0);
+}
+
+#[test]
+fn set_rejects_keys_outside_the_schema() {
+    for key in [
+        "time.stop",
+        "nosuch",
+        "nosuch.key",
+        "time.end.x",
+        "fluid",
+        "geometry.foo",
+    ] {
+        let err = Case::from_toml_str_with_overrides("", &set(&[(key, "1")])).unwrap_err();
+        assert!(err.to_string().contains(key), "{key}: {err}");
+    }
+    // A key of the other geometry kind passes the schema check, then fails its kind's.
+    let err =
+        Case::from_toml_str_with_overrides("", &set(&[("geometry.depth", "0.1")])).unwrap_err();
+    assert!(matches!(err, CaseError::UnknownKey { ref key, .. } if key == "geometry.depth"));
+}
+
+#[test]
+fn parse_set_splits_at_the_first_equals() {
+    assert_eq!(
+        parse_set("name=a=b").unwrap(),
+        ("name".to_owned(), "a=b".to_owned())
+    );
+    assert!(parse_set("time.end").is_err());
+    assert!(parse_set("=1").is_err());
+}
+
+#[test]
+fn resolved_case_round_trips_through_toml_and_json() {
+    for text in [DAM_BREAK_WET_BED, HYDROSTATIC_2D, HYDROSTATIC_3D] {
+        let case = Case::from_toml_str(text).unwrap();
+        let again = Case::from_toml_str(&toml::to_string(&case).unwrap()).unwrap();
+        assert_eq!(again, case);
+        let json: Case = serde_json::from_str(&serde_json::to_string(&case).unwrap()).unwrap();
+        assert_eq!(json, case);
+    }
+}
+
+#[test]
+fn names_round_trip() {
+    fn check<N: Name + PartialEq + std::fmt::Debug>() {
+        for &n in N::ALL {
+            assert_eq!(N::from_name(n.as_str()), Some(n));
+        }
+        assert_eq!(N::from_name("no such name"), None);
+    }
+    check::<Precision>();
+    check::<KernelName>();
+    check::<BoundaryName>();
+    check::<ViscosityName>();
+    check::<GeometryKind>();
+    check::<Preset>();
+    check::<Stiffness>();
+    assert_eq!(
+        KernelName::allowed(),
+        "cubic_spline, wendland_c2, quintic_spline"
+    );
+}
+
+#[test]
+fn messages_name_the_key_and_the_rule() {
+    let err = Case::from_toml_str("[fluid]\nviscosity = -1\n").unwrap_err();
+    assert_eq!(err.to_string(), "fluid.viscosity: must be >= 0 (got -1)");
+    let err = Case::from_toml_str("kernel = \"gaussian\"\n").unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "kernel: unknown value \"gaussian\", allowed: cubic_spline, wendland_c2, quintic_spline"
+    );
+    assert_eq!(err.exit_code(), 2);
+}
+
+#[test]
+fn missing_file_names_its_path() {
+    let err = Case::from_file("/no/such/dir/case.toml").unwrap_err();
+    assert!(matches!(err, CaseError::Io { .. }));
+    assert!(err.to_string().contains("/no/such/dir/case.toml"), "{err}");
+}

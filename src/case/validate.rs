@@ -1,0 +1,163 @@
+//! Range checks: every non-physical value is an error naming its key.
+
+use super::{Case, CaseError, Geometry};
+use std::fmt::Display;
+
+/// Checks one value: finite, and `ok` true, else `key: must be {rule} (got {value})`.
+fn check(key: &str, value: f64, ok: bool, rule: impl Display) -> Result<(), CaseError> {
+    if !value.is_finite() {
+        return Err(CaseError::invalid(
+            key,
+            format!("must be a finite number (got {value})"),
+        ));
+    }
+    if ok {
+        Ok(())
+    } else {
+        Err(CaseError::invalid(
+            key,
+            format!("must be {rule} (got {value})"),
+        ))
+    }
+}
+
+fn positive(key: &str, value: f64) -> Result<(), CaseError> {
+    check(key, value, value > 0.0, "> 0")
+}
+
+fn non_negative(key: &str, value: f64) -> Result<(), CaseError> {
+    check(key, value, value >= 0.0, ">= 0")
+}
+
+impl Case {
+    /// Checks that every value is physical and consistent with the others.
+    /// The constructors call this; call it again after editing a `Case` in code.
+    ///
+    /// # Errors
+    /// [`CaseError::Invalid`] naming the first offending key, with the allowed range
+    /// and the value found.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        if self.name.trim().is_empty() {
+            return Err(CaseError::invalid("name", "must not be empty"));
+        }
+        if !matches!(self.dimension, 2 | 3) {
+            return Err(CaseError::invalid(
+                "dimension",
+                format!("must be 2 or 3 (got {})", self.dimension),
+            ));
+        }
+        self.validate_geometry()?;
+
+        let r = &self.resolution;
+        if let Some(n) = r.particles_per_depth {
+            if n < 4 {
+                return Err(CaseError::invalid(
+                    "resolution.particles_per_depth",
+                    format!("must be an integer >= 4 (got {n})"),
+                ));
+            }
+        }
+        let ratio = r.smoothing_ratio;
+        check(
+            "resolution.smoothing_ratio",
+            ratio,
+            (1.0..=2.5).contains(&ratio),
+            "in [1.0, 2.5]",
+        )?;
+        if let Geometry::DamBreak(g) = &self.geometry {
+            let dx = self.spacing();
+            if g.layer_depth > 0.0 && g.layer_depth < dx {
+                return Err(CaseError::invalid(
+                    "geometry.layer_depth",
+                    format!(
+                        "is thinner than one particle spacing (dx = {dx}, got {}); \
+                         use 0 for a dry bed or a finer resolution",
+                        g.layer_depth
+                    ),
+                ));
+            }
+        }
+
+        positive("fluid.density", self.fluid.density)?;
+        non_negative("fluid.viscosity", self.fluid.viscosity)?;
+        non_negative("fluid.gravity", self.fluid.gravity)?;
+
+        let gamma = self.eos.gamma;
+        check("eos.gamma", gamma, gamma > 1.0, "> 1")?;
+        positive("eos.stiffness_factor", self.eos.stiffness_factor)?;
+
+        let av = &self.artificial_viscosity;
+        non_negative("artificial_viscosity.alpha", av.alpha)?;
+        non_negative("artificial_viscosity.beta", av.beta)?;
+        positive("artificial_viscosity.epsilon", av.epsilon)?;
+
+        non_negative("walls.lj_factor", self.walls.lj_factor)?;
+        let beta_max = self.walls.beta_max;
+        check("walls.beta_max", beta_max, beta_max >= 1.0, ">= 1")?;
+
+        let t = &self.time;
+        positive("time.end", t.end)?;
+        check("time.cfl", t.cfl, t.cfl > 0.0 && t.cfl <= 1.0, "in (0, 1]")?;
+        if let Some(dt) = t.dt {
+            positive("time.dt", dt)?;
+        }
+
+        positive("output.frame_interval", self.output.frame_interval)?;
+        for (i, &s) in self.output.snapshots.iter().enumerate() {
+            if !(s.is_finite() && (0.0..=t.end).contains(&s)) {
+                return Err(CaseError::invalid(
+                    "output.snapshots",
+                    format!(
+                        "every time must be in [0, time.end = {}] (entry {i} is {s})",
+                        t.end
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_geometry(&self) -> Result<(), CaseError> {
+        let tank_length = self.geometry.tank_length();
+        let tank_height = self.geometry.tank_height();
+        positive("geometry.tank_length", tank_length)?;
+        positive("geometry.tank_height", tank_height)?;
+        // Unused in 2-D, but a wrong width in a file meant for 3-D should not wait.
+        positive("geometry.tank_width", self.geometry.tank_width())?;
+        match &self.geometry {
+            Geometry::DamBreak(g) => {
+                let depth = g.reservoir_depth;
+                check(
+                    "geometry.reservoir_depth",
+                    depth,
+                    depth > 0.0 && depth < tank_height,
+                    format_args!("in (0, geometry.tank_height = {tank_height})"),
+                )?;
+                let gate = g.reservoir_length;
+                check(
+                    "geometry.reservoir_length",
+                    gate,
+                    gate > 0.0 && gate < tank_length,
+                    format_args!("in (0, geometry.tank_length = {tank_length})"),
+                )?;
+                let layer = g.layer_depth;
+                check(
+                    "geometry.layer_depth",
+                    layer,
+                    layer >= 0.0 && layer < depth,
+                    format_args!("in [0, geometry.reservoir_depth = {depth})"),
+                )?;
+                non_negative("geometry.gate_speed", g.gate_speed)?;
+            }
+            Geometry::Hydrostatic(g) => {
+                check(
+                    "geometry.depth",
+                    g.depth,
+                    g.depth > 0.0 && g.depth < tank_height,
+                    format_args!("in (0, geometry.tank_height = {tank_height})"),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
