@@ -2,6 +2,7 @@
 #![doc = "(crate tutorial: written with the solver)"]
 
 pub mod boundary;
+pub mod case;
 pub mod eos;
 pub mod kernel;
 pub mod neighbours;
