@@ -1,0 +1,578 @@
+//! Running a case: the one place where the names in a case file become types, the
+//! time loop with its outputs, and the run summary.
+//!
+//! [`run_case`] matches `precision`, `dimension`, `kernel` and `boundary` onto a
+//! monomorphised [`Solver`]; everything below that match is generic and static.
+
+use crate::boundary::{BoundaryModel, Monaghan1994, Morris1997, Reflective, WallParams};
+use crate::case::{BoundaryName, Case, CaseError, KernelName, Precision, ViscosityName};
+use crate::eos::{Stiffness, Tait};
+use crate::kernel::{CubicSpline, Kernel, QuinticSpline, WendlandC2};
+use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, VtkSeries};
+use crate::physics::{ArtificialViscosity, Physics};
+use crate::scene::{Gate, TankLayout};
+use crate::solver::{Parallelism, Solver, StepError, TimeStepping};
+use crate::viscosity::Viscosity;
+use crate::{Real, Vector};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How a run is carried out (as opposed to what is simulated, which is the case).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder; created if missing.
+    pub out_dir: PathBuf,
+    /// Worker threads, overriding the case's `threads` (0 = all cores).
+    pub threads: Option<usize>,
+    /// Show a progress bar (on a terminal only).
+    pub progress: bool,
+    /// Write VTK, PNG and CSV output (the summary is always written).
+    pub write_output: bool,
+}
+
+impl RunOptions {
+    /// Output into `out_dir`, with progress and all outputs.
+    pub fn new(out_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            out_dir: out_dir.into(),
+            threads: None,
+            progress: true,
+            write_output: true,
+        }
+    }
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The case is invalid (exit code 2).
+    #[error(transparent)]
+    Case(#[from] CaseError),
+    /// The simulation diverged; the frames written so far are kept.
+    #[error("{source} (output so far kept in {out_dir})")]
+    Diverged {
+        /// The cause.
+        source: StepError,
+        /// Where the output is.
+        out_dir: PathBuf,
+        /// The summary of the run up to the failure.
+        summary: Box<RunSummary>,
+    },
+    /// Writing output failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The thread pool could not be started.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// Requested threads.
+        threads: usize,
+        /// The cause.
+        message: String,
+    },
+}
+
+impl RunError {
+    /// The process exit code for this error: 2 for bad input, 1 otherwise.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Self::Case(e) => e.exit_code(),
+            _ => 1,
+        }
+    }
+}
+
+/// What a run reports in `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// Case name.
+    pub case: String,
+    /// "completed" or "diverged".
+    pub status: String,
+    /// The divergence message, if any.
+    pub error: Option<String>,
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// Boundary particles (walls and gate).
+    pub boundary_particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time reached [s].
+    pub end_time: f64,
+    /// Wall-clock time of the whole run [s].
+    pub wall_seconds: f64,
+    /// Wall-clock time spent in solver steps, output excluded [s].
+    pub solver_seconds: f64,
+    /// (particle, neighbour) entries evaluated over the run, counted per particle.
+    pub pair_interactions: u64,
+    /// `pair_interactions / solver_seconds`.
+    pub pair_interactions_per_second: f64,
+    /// `(fluid + boundary particles) · steps / solver_seconds`.
+    pub particle_steps_per_second: f64,
+    /// Mean neighbours per particle and step.
+    pub neighbours_per_particle: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Kernel name.
+    pub kernel: String,
+    /// Boundary model name.
+    pub boundary: String,
+    /// Viscosity operator name.
+    pub viscosity: String,
+    /// Tait stiffness form: "depth" (eq. 10) or "constant".
+    pub eos_stiffness: String,
+    /// Initial particle spacing [m].
+    pub spacing: f64,
+    /// Smoothing length [m].
+    pub smoothing_length: f64,
+    /// Tank length actually used [m] (a multiple of the spacing).
+    pub tank_length: f64,
+    /// Gate position actually used [m], if there is a gate.
+    pub gate_x: Option<f64>,
+    /// Fluid particles that ever left the tank.
+    pub leaked_particles: usize,
+    /// Final kinetic energy [J] (per metre in 2-D).
+    pub kinetic_energy: f64,
+    /// Mean fluid speed at the end [m/s].
+    pub mean_speed: f64,
+    /// Largest x reached by the bore front [m] (dam break).
+    pub front_x: f64,
+    /// VTK frames written.
+    pub frames: usize,
+    /// PNG pictures written, relative to the output folder.
+    pub pictures: Vec<String>,
+    /// The case as run, every default filled in.
+    pub case_resolved: Case,
+}
+
+/// Runs a case into `opts.out_dir`.
+///
+/// # Errors
+/// [`RunError::Case`] for a case the solver cannot run, [`RunError::Diverged`] when the
+/// simulation blows up (output so far kept), [`RunError::Output`] on I/O failure.
+pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    match case.precision {
+        Precision::F32 => with_dimension::<f32>(case, opts),
+        Precision::F64 => with_dimension::<f64>(case, opts),
+    }
+}
+
+fn with_dimension<T: Real>(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    match case.dimension {
+        2 => with_kernel::<T, 2>(case, opts),
+        3 => with_kernel::<T, 3>(case, opts),
+        other => Err(CaseError::Invalid {
+            key: "dimension".into(),
+            message: format!("must be 2 or 3 (got {other})"),
+        }
+        .into()),
+    }
+}
+
+fn with_kernel<T: Real, const D: usize>(
+    case: &Case,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    match case.kernel {
+        KernelName::CubicSpline => with_boundary::<T, D, CubicSpline>(case, opts),
+        KernelName::WendlandC2 => with_boundary::<T, D, WendlandC2>(case, opts),
+        KernelName::QuinticSpline => with_boundary::<T, D, QuinticSpline>(case, opts),
+    }
+}
+
+fn with_boundary<T: Real, const D: usize, K: Kernel>(
+    case: &Case,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    match case.boundary {
+        BoundaryName::Morris => run_typed::<T, D, K, Morris1997>(case, opts),
+        BoundaryName::Monaghan => run_typed::<T, D, K, Monaghan1994>(case, opts),
+        BoundaryName::Reflective => run_typed::<T, D, K, Reflective>(case, opts),
+    }
+}
+
+/// The case's tank, gate and resolution as a [`TankLayout`].
+pub fn layout_of(case: &Case) -> TankLayout {
+    use crate::case::Geometry;
+    let g = &case.geometry;
+    TankLayout {
+        dx: case.spacing(),
+        smoothing_ratio: case.resolution.smoothing_ratio,
+        length: g.tank_length(),
+        height: g.tank_height(),
+        width: g.tank_width(),
+        depth: g.reference_depth(),
+        gate: match g {
+            Geometry::DamBreak(d) => Some(Gate {
+                x: d.reservoir_length,
+                layer_depth: d.layer_depth,
+                speed: d.gate_speed,
+            }),
+            Geometry::Hydrostatic(_) => None,
+        },
+    }
+}
+
+/// The physical parameters of a case in precision `T`.
+///
+/// # Errors
+/// [`CaseError::Invalid`] for `fluid.gravity = 0`: the Tait stiffness is set from `g H`.
+pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>, CaseError> {
+    let g = case.fluid.gravity;
+    if g <= 0.0 {
+        return Err(CaseError::Invalid {
+            key: "fluid.gravity".into(),
+            message: format!(
+                "must be > 0 (got {g}): the Tait stiffness B = f rho0 g H / gamma is set from it"
+            ),
+        });
+    }
+    let rho0 = case.fluid.density;
+    let gamma = case.eos.gamma;
+    let depth = case.reference_depth();
+    let f = case.eos.stiffness_factor;
+    let stiffness = match case.eos.stiffness {
+        crate::case::Stiffness::Depth => Stiffness::Depth {
+            scale: T::lit(f * rho0 * g / gamma),
+            surface: T::lit(depth),
+            min_depth: T::lit(0.05 * depth),
+        },
+        crate::case::Stiffness::Constant => Stiffness::Constant {
+            b: T::lit(f * rho0 * g * depth / gamma),
+        },
+    };
+    let mut body_force = Vector::<T, D>::zeros();
+    body_force[1] = T::lit(-g);
+    Ok(Physics {
+        eos: Tait {
+            rho0: T::lit(rho0),
+            gamma: T::lit(gamma),
+            stiffness,
+        },
+        mu: T::lit(match case.viscosity {
+            ViscosityName::None => 0.0,
+            _ => case.fluid.viscosity,
+        }),
+        body_force,
+        av: ArtificialViscosity {
+            alpha: T::lit(case.artificial_viscosity.alpha),
+            beta: T::lit(case.artificial_viscosity.beta),
+            epsilon: T::lit(case.artificial_viscosity.epsilon),
+        },
+        walls: WallParams {
+            lj_strength: T::lit(case.walls.lj_factor * g * depth),
+            lj_r0: T::lit(case.spacing()),
+            beta_max: T::lit(case.walls.beta_max),
+        },
+    })
+}
+
+/// The case's solver, built and ready to step, with the gate position used.
+///
+/// # Errors
+/// As [`physics_of`]; [`RunError::Threads`] when the pool cannot start.
+pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    case: &Case,
+    threads: usize,
+) -> Result<(Solver<T, D, K, B>, crate::scene::Scene<T, D>), RunError> {
+    let physics = physics_of::<T, D>(case)?;
+    let mut scene = layout_of(case).build::<T, D, K, B>(&physics.eos, case.fluid.gravity);
+    let viscosity = match case.viscosity {
+        ViscosityName::Tensor => Viscosity::Tensor,
+        ViscosityName::Laplacian => Viscosity::Laplacian,
+        ViscosityName::None => Viscosity::None,
+    };
+    let par = Parallelism::new(threads).map_err(|e| RunError::Threads {
+        threads,
+        message: e.to_string(),
+    })?;
+    let stepping = TimeStepping {
+        cfl: T::lit(case.time.cfl),
+        fixed: case.time.dt.map(T::lit),
+    };
+    let particles = std::mem::take(&mut scene.particles);
+    let walls = scene.walls.clone();
+    let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
+    solver.container = Some(scene.container);
+    Ok((solver, scene))
+}
+
+/// One output frame of the solver's state, in f64.
+pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+) -> ParticleFrame {
+    let p = &s.particles;
+    let v3 = |v: &Vector<T, D>| {
+        let mut a = [0.0; 3];
+        for k in 0..D {
+            a[k] = v[k].to_f64();
+        }
+        a
+    };
+    let field = |f: &[T]| f.iter().map(|x| x.to_f64()).collect::<Vec<_>>();
+    let kind = (0..p.len())
+        .map(|i| if p.is_fluid(i) { 0.0 } else { 1.0 })
+        .collect();
+    ParticleFrame {
+        time: s.time,
+        dimension: D,
+        positions: p.x.iter().map(v3).collect(),
+        velocities: p.v.iter().map(v3).collect(),
+        scalars: vec![
+            ("density".into(), field(&p.rho)),
+            ("pressure".into(), field(&p.p)),
+            ("h".into(), field(&p.h)),
+            ("kind".into(), kind),
+            ("id".into(), p.id.iter().map(|&i| f64::from(i)).collect()),
+        ],
+    }
+}
+
+/// Diagnostics of the fluid at one instant.
+struct Diagnostics {
+    kinetic: f64,
+    potential: f64,
+    max_speed: f64,
+    mean_speed: f64,
+    max_density_deviation: f64,
+    front_x: f64,
+}
+
+fn diagnostics<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    front_height: f64,
+) -> Diagnostics {
+    let p = &s.particles;
+    let rho0 = s.physics.eos.rho0.to_f64();
+    let (kinetic, potential) = s.mechanical_energy();
+    let mut d = Diagnostics {
+        kinetic,
+        potential,
+        max_speed: 0.0,
+        mean_speed: 0.0,
+        max_density_deviation: 0.0,
+        front_x: 0.0,
+    };
+    for i in 0..p.n_fluid {
+        let speed = p.v[i].norm().to_f64();
+        d.max_speed = d.max_speed.max(speed);
+        d.mean_speed += speed;
+        d.max_density_deviation = d
+            .max_density_deviation
+            .max((p.rho[i].to_f64() / rho0 - 1.0).abs());
+        if p.x[i][1].to_f64() > front_height {
+            d.front_x = d.front_x.max(p.x[i][0].to_f64());
+        }
+    }
+    d.mean_speed /= p.n_fluid.max(1) as f64;
+    d
+}
+
+const CSV_COLUMNS: [&str; 10] = [
+    "time",
+    "dt",
+    "steps",
+    "kinetic_energy",
+    "potential_energy",
+    "mechanical_energy",
+    "max_speed",
+    "mean_speed",
+    "max_density_deviation",
+    "front_x",
+];
+
+fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    case: &Case,
+    opts: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let started = Instant::now();
+    let threads = opts.threads.unwrap_or(case.threads);
+    let (mut solver, scene) = build_solver::<T, D, K, B>(case, threads)?;
+    let dx = case.spacing();
+    // The bore front: the farthest fluid above the still downstream layer.
+    let front_height = match &case.geometry {
+        crate::case::Geometry::DamBreak(d) => d.layer_depth + 1.5 * dx,
+        crate::case::Geometry::Hydrostatic(_) => f64::NEG_INFINITY,
+    };
+    let out = &opts.out_dir;
+    std::fs::create_dir_all(out).map_err(|source| OutputError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    let write = opts.write_output;
+    let mut vtk = if write && case.output.vtk {
+        Some(VtkSeries::create(out)?)
+    } else {
+        None
+    };
+    let mut csv = if write {
+        Some(CsvSeries::create(&out.join("timeseries.csv"), &CSV_COLUMNS)?)
+    } else {
+        None
+    };
+    let is_boundary: Vec<bool> = (0..solver.particles.len())
+        .map(|i| !solver.particles.is_fluid(i))
+        .collect();
+    let picture_bounds = (
+        [-4.0 * dx, scene.length + 4.0 * dx],
+        [-4.0 * dx, case.geometry.tank_height()],
+    );
+    let max_speed_scale = (2.0 * case.fluid.gravity * case.reference_depth()).sqrt();
+    let mut pictures = Vec::new();
+
+    let end = case.time.end;
+    let interval = case.output.frame_interval;
+    let mut snapshots: Vec<f64> = case.output.snapshots.clone();
+    if write && case.output.png && !snapshots.iter().any(|&t| (t - end).abs() < 1e-12) {
+        snapshots.push(end);
+    }
+    snapshots.sort_by(f64::total_cmp);
+    let mut next_snapshot = 0;
+    let mut next_frame = 0u64;
+
+    let bar = progress_bar(opts.progress, end);
+    let mut solver_seconds = 0.0;
+    let mut emit = |solver: &Solver<T, D, K, B>,
+                    pictures: &mut Vec<String>,
+                    frame_due: bool,
+                    snapshot_due: bool|
+     -> Result<(), RunError> {
+        let d = diagnostics(solver, front_height);
+        if let Some(csv) = csv.as_mut() {
+            csv.row(&[
+                solver.time,
+                solver.last_dt.0,
+                solver.steps as f64,
+                d.kinetic,
+                d.potential,
+                d.kinetic + d.potential,
+                d.max_speed,
+                d.mean_speed,
+                d.max_density_deviation,
+                d.front_x,
+            ])?;
+        }
+        if frame_due {
+            if let Some(vtk) = vtk.as_mut() {
+                vtk.write(&frame_of(solver))?;
+            }
+        }
+        if snapshot_due && write && case.output.png {
+            let name = format!("snapshot_t{:.3}s.png", solver.time);
+            let style = PictureStyle {
+                width_px: 1600,
+                bounds: picture_bounds,
+                title: format!("{}: t = {:.3} s", case.name, solver.time),
+                max_speed: Some(max_speed_scale),
+            };
+            output::render_particles(&out.join(&name), &frame_of(solver), &is_boundary, &style)?;
+            pictures.push(name);
+        }
+        Ok(())
+    };
+
+    emit(&solver, &mut pictures, true, false)?;
+    next_frame += 1;
+    let mut failure = None;
+    while solver.time < end - 1e-12 {
+        let frame_t = next_frame as f64 * interval;
+        let snap_t = snapshots.get(next_snapshot).copied().unwrap_or(f64::INFINITY);
+        let target = frame_t.min(snap_t).min(end);
+        let t0 = Instant::now();
+        while solver.time < target - 1e-12 {
+            if let Err(e) = solver.step(target) {
+                failure = Some(e);
+                break;
+            }
+            if solver.steps % 50 == 0 {
+                bar.set_position((solver.time / end * 1000.0) as u64);
+                bar.set_message(format!("t = {:.4} s, dt = {:.2e} s", solver.time, solver.last_dt.0));
+            }
+        }
+        solver_seconds += t0.elapsed().as_secs_f64();
+        if failure.is_some() {
+            break;
+        }
+        let frame_due = solver.time >= frame_t - 1e-12;
+        let snapshot_due = solver.time >= snap_t - 1e-12;
+        if frame_due {
+            next_frame += 1;
+        }
+        if snapshot_due {
+            next_snapshot += 1;
+        }
+        emit(&solver, &mut pictures, frame_due, snapshot_due)?;
+    }
+    bar.finish_and_clear();
+    let frames = vtk.as_ref().map_or(0, VtkSeries::frames_written);
+
+    let d = diagnostics(&solver, front_height);
+    let n = solver.particles.len();
+    let summary = RunSummary {
+        case: case.name.clone(),
+        status: if failure.is_some() { "diverged" } else { "completed" }.into(),
+        error: failure.as_ref().map(ToString::to_string),
+        fluid_particles: solver.particles.n_fluid,
+        boundary_particles: solver.particles.n_boundary(),
+        steps: solver.steps,
+        end_time: solver.time,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        solver_seconds,
+        pair_interactions: solver.pair_interactions,
+        pair_interactions_per_second: solver.pair_interactions as f64 / solver_seconds.max(1e-9),
+        particle_steps_per_second: (n as f64) * solver.steps as f64 / solver_seconds.max(1e-9),
+        neighbours_per_particle: solver.pair_interactions as f64
+            / (solver.steps.max(1) as f64 * n.max(1) as f64),
+        threads: solver.threads(),
+        precision: T::NAME.into(),
+        dimension: D,
+        kernel: K::NAME.into(),
+        boundary: B::NAME.into(),
+        viscosity: case.viscosity.as_str().into(),
+        eos_stiffness: case.eos.stiffness.as_str().into(),
+        spacing: dx,
+        smoothing_length: case.smoothing_length(),
+        tank_length: scene.length,
+        gate_x: scene.gate_x,
+        leaked_particles: solver.leaked_particles(),
+        kinetic_energy: d.kinetic,
+        mean_speed: d.mean_speed,
+        front_x: d.front_x,
+        frames,
+        pictures,
+        case_resolved: case.clone(),
+    };
+    output::write_json(&out.join("summary.json"), &summary)?;
+    match failure {
+        Some(source) => Err(RunError::Diverged {
+            source,
+            out_dir: out.clone(),
+            summary: Box::new(summary),
+        }),
+        None => Ok(summary),
+    }
+}
+
+fn progress_bar(enabled: bool, end: f64) -> ProgressBar {
+    if !enabled {
+        return ProgressBar::hidden();
+    }
+    // indicatif draws only when stderr is a terminal, so CI logs stay quiet.
+    let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
+    let style = ProgressStyle::with_template(&format!(
+        "{{bar:40}} {{percent:>3}}% of {end} s  {{msg}}  elapsed {{elapsed}}, left ~{{eta}}"
+    ))
+    .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+/// Where a path is relative to the output folder, for messages.
+pub fn display_path(p: &Path) -> String {
+    p.display().to_string()
+}
