@@ -2,6 +2,7 @@
 #![doc = "(crate tutorial: written with the solver)"]
 
 pub mod kernel;
+pub mod output;
 pub mod real;
 
 pub use real::Real;
