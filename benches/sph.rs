@@ -1,1 +1,3 @@
-fn main(){}
+//! sphlab benchmarks (written with the solver).
+
+fn main() {}

@@ -1,1 +1,3 @@
-fn main(){}
+//! The `sphlab` command line (written with the solver).
+
+fn main() {}

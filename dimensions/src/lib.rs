@@ -17,7 +17,12 @@ pub type Tensor<T, const D: usize> = SMatrix<T, D, D>;
 /// Fails the build for any dimension other than 2 or 3.
 #[inline(always)]
 pub const fn assert_supported<const D: usize>() {
-    const { assert!(D == 2 || D == 3, "sphlab supports spatial dimensions 2 and 3 only") }
+    const {
+        assert!(
+            D == 2 || D == 3,
+            "sphlab supports spatial dimensions 2 and 3 only"
+        )
+    }
 }
 
 /// Normalisation σ_D of Monaghan's cubic spline, `W = σ_D / h^D · f(q)` with
@@ -44,11 +49,15 @@ pub const fn wendland_c2_sigma<const D: usize>() -> f64 {
 /// Normalisation of the quintic spline
 /// `W = σ_D / h^D [(3 − q)^5 − 6 (2 − q)^5 + 15 (1 − q)^5]` (terms present only
 /// while their base is positive), support `3h` (Morris, Fox & Zhu 1997).
+///
+/// σ_D is the reciprocal of `∫_0^3 f(q) S_D q^{D−1} dq`, which is `478π/7` in 2-D and
+/// exactly `120π` in 3-D. (The 3-D value `3/(359π)` found in some references is
+/// wrong: it leaves `∫ W dV = 1.0028`.)
 pub const fn quintic_spline_sigma<const D: usize>() -> f64 {
     assert_supported::<D>();
     match D {
         2 => 7.0 / (478.0 * std::f64::consts::PI),
-        _ => 3.0 / (359.0 * std::f64::consts::PI),
+        _ => 1.0 / (120.0 * std::f64::consts::PI),
     }
 }
 

@@ -3,7 +3,8 @@ use crate::Real;
 
 /// The quintic spline (Schoenberg; used by Morris, Fox & Zhu 1997), support `3h`:
 /// `f(q) = (3 − q)^5 − 6 (2 − q)^5 + 15 (1 − q)^5`, each term only while its base is
-/// positive; σ_2 = 7/(478π), σ_3 = 3/(359π).
+/// positive; σ_2 = 7/(478π), σ_3 = 1/(120π) (from `∫ f 2πq dq = 478π/7` and
+/// `∫ f 4πq² dq = 120π` over `[0, 3]`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct QuinticSpline;
 

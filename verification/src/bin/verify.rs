@@ -1,1 +1,3 @@
-fn main(){}
+//! The `verify` command: verification studies (written with the solver).
+
+fn main() {}
