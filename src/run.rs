@@ -60,6 +60,9 @@ pub enum RunError {
         /// The summary of the run up to the failure.
         summary: Box<RunSummary>,
     },
+    /// A step failed in a run that keeps no output folder (studies, tests).
+    #[error(transparent)]
+    Step(#[from] StepError),
     /// Writing output failed.
     #[error(transparent)]
     Output(#[from] OutputError),
@@ -150,22 +153,38 @@ pub struct RunSummary {
     pub case_resolved: Case,
 }
 
-/// Runs a case into `opts.out_dir`.
+/// Something to do with the solver types a case names: [`dispatch`] calls
+/// [`SolverTypes::call`] with the case's precision, dimension, kernel and boundary
+/// model as type parameters. This is the one place where names become types.
+pub trait SolverTypes {
+    /// What the call returns.
+    type Output;
+    /// Runs with the chosen types.
+    ///
+    /// # Errors
+    /// Whatever the implementation reports.
+    fn call<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+        self,
+        case: &Case,
+    ) -> Result<Self::Output, RunError>;
+}
+
+/// Matches the case's `precision`, `dimension`, `kernel` and `boundary` onto types
+/// and calls `job` with them.
 ///
 /// # Errors
-/// [`RunError::Case`] for a case the solver cannot run, [`RunError::Diverged`] when the
-/// simulation blows up (output so far kept), [`RunError::Output`] on I/O failure.
-pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+/// [`RunError::Case`] for a dimension other than 2 or 3; otherwise what `job` returns.
+pub fn dispatch<J: SolverTypes>(case: &Case, job: J) -> Result<J::Output, RunError> {
     match case.precision {
-        Precision::F32 => with_dimension::<f32>(case, opts),
-        Precision::F64 => with_dimension::<f64>(case, opts),
+        Precision::F32 => with_dimension::<f32, J>(case, job),
+        Precision::F64 => with_dimension::<f64, J>(case, job),
     }
 }
 
-fn with_dimension<T: Real>(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+fn with_dimension<T: Real, J: SolverTypes>(case: &Case, job: J) -> Result<J::Output, RunError> {
     match case.dimension {
-        2 => with_kernel::<T, 2>(case, opts),
-        3 => with_kernel::<T, 3>(case, opts),
+        2 => with_kernel::<T, 2, J>(case, job),
+        3 => with_kernel::<T, 3, J>(case, job),
         other => Err(CaseError::Invalid {
             key: "dimension".into(),
             message: format!("must be 2 or 3 (got {other})"),
@@ -174,26 +193,45 @@ fn with_dimension<T: Real>(case: &Case, opts: &RunOptions) -> Result<RunSummary,
     }
 }
 
-fn with_kernel<T: Real, const D: usize>(
+fn with_kernel<T: Real, const D: usize, J: SolverTypes>(
     case: &Case,
-    opts: &RunOptions,
-) -> Result<RunSummary, RunError> {
+    job: J,
+) -> Result<J::Output, RunError> {
     match case.kernel {
-        KernelName::CubicSpline => with_boundary::<T, D, CubicSpline>(case, opts),
-        KernelName::WendlandC2 => with_boundary::<T, D, WendlandC2>(case, opts),
-        KernelName::QuinticSpline => with_boundary::<T, D, QuinticSpline>(case, opts),
+        KernelName::CubicSpline => with_boundary::<T, D, CubicSpline, J>(case, job),
+        KernelName::WendlandC2 => with_boundary::<T, D, WendlandC2, J>(case, job),
+        KernelName::QuinticSpline => with_boundary::<T, D, QuinticSpline, J>(case, job),
     }
 }
 
-fn with_boundary<T: Real, const D: usize, K: Kernel>(
+fn with_boundary<T: Real, const D: usize, K: Kernel, J: SolverTypes>(
     case: &Case,
-    opts: &RunOptions,
-) -> Result<RunSummary, RunError> {
+    job: J,
+) -> Result<J::Output, RunError> {
     match case.boundary {
-        BoundaryName::Morris => run_typed::<T, D, K, Morris1997>(case, opts),
-        BoundaryName::Monaghan => run_typed::<T, D, K, Monaghan1994>(case, opts),
-        BoundaryName::Reflective => run_typed::<T, D, K, Reflective>(case, opts),
+        BoundaryName::Morris => job.call::<T, D, K, Morris1997>(case),
+        BoundaryName::Monaghan => job.call::<T, D, K, Monaghan1994>(case),
+        BoundaryName::Reflective => job.call::<T, D, K, Reflective>(case),
     }
+}
+
+/// Runs a case into `opts.out_dir`.
+///
+/// # Errors
+/// [`RunError::Case`] for a case the solver cannot run, [`RunError::Diverged`] when the
+/// simulation blows up (output so far kept), [`RunError::Output`] on I/O failure.
+pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    struct Run<'a>(&'a RunOptions);
+    impl SolverTypes for Run<'_> {
+        type Output = RunSummary;
+        fn call<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+            self,
+            case: &Case,
+        ) -> Result<RunSummary, RunError> {
+            run_typed::<T, D, K, B>(case, self.0)
+        }
+    }
+    dispatch(case, Run(opts))
 }
 
 /// The case's tank, gate and resolution as a [`TankLayout`].

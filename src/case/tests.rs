@@ -21,13 +21,18 @@ fn every_case_file_parses_and_validates() {
 
 #[test]
 fn empty_file_is_the_papers_dam_break() {
+    // The shipped case differs from the schema's (the paper's) defaults only in the
+    // artificial viscosity, which its comment explains.
     let empty = Case::from_toml_str("").unwrap();
-    assert_eq!(empty, Case::default_dam_break());
+    let mut shipped = Case::default_dam_break();
+    assert_eq!(shipped.artificial_viscosity.alpha, 0.1);
+    shipped.artificial_viscosity.alpha = 1.0;
+    assert_eq!(empty, shipped);
 }
 
 #[test]
 fn defaults_are_the_papers() {
-    let case = Case::default_dam_break();
+    let case = Case::from_toml_str("").unwrap();
     assert_eq!(case.dimension, 2);
     assert_eq!(case.precision, Precision::F64);
     assert_eq!(case.kernel, KernelName::CubicSpline);

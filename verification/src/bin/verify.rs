@@ -1,3 +1,61 @@
-//! The `verify` command: verification studies (written with the solver).
+//! The `verify` command: runs verification studies and writes their reports
+//! (`DIR/NAME.json`, `DIR/NAME.md`).
 
-fn main() {}
+use clap::{Parser, Subcommand};
+use sphlab_verification::{hydrostatic, report};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Verification studies for sphlab.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    study: Study,
+}
+
+#[derive(Subcommand, Debug)]
+enum Study {
+    /// Water at rest in a tank, 2-D and 3-D, f32 and f64: pressure at mid-depth
+    /// against rho0 g (H - y), mean speed against sqrt(g H).
+    Hydrostatic {
+        /// Output folder for hydrostatic.json and hydrostatic.md.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().study {
+        Study::Hydrostatic { out } => {
+            let mut rows = Vec::new();
+            for dimension in [2, 3] {
+                for precision in ["f32", "f64"] {
+                    eprintln!("verify: hydrostatic {dimension}-D {precision} ...");
+                    let result = hydrostatic::case(dimension, precision, &[])
+                        .map_err(sphlab::run::RunError::from)
+                        .and_then(|case| hydrostatic::settle(&case));
+                    match result {
+                        Ok(row) => rows.push(row),
+                        Err(e) => {
+                            eprintln!("verify: error: {e}");
+                            return ExitCode::from(e.exit_code() as u8);
+                        }
+                    }
+                }
+            }
+            let md = hydrostatic::markdown(&rows);
+            print!("{md}");
+            match report::write_report(&out, "hydrostatic", &rows, &md) {
+                Ok((json, _)) => {
+                    eprintln!("verify: wrote {}", json.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("verify: error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! Water at rest in a tank: after settling, the pressure at mid-depth should be
+//! hydrostatic, `ρ0 g (H − y)`, and the fluid should be still.
+//!
+//! The pressure is averaged over fluid particles in a band of half-width `dx`
+//! around `y = H/2`, in the middle half of the tank along x (and z in 3-D), so that
+//! neither the side walls nor single particles decide the number; it is compared with
+//! the same average of `ρ0 g (H − y_i)`, `H` the nominal depth of the case.
+
+use serde::Serialize;
+use sphlab::boundary::BoundaryModel;
+use sphlab::case::{Case, CaseError, HYDROSTATIC_2D, HYDROSTATIC_3D};
+use sphlab::kernel::Kernel;
+use sphlab::run::{build_solver, dispatch, RunError, SolverTypes};
+use sphlab::Real;
+
+/// The result of one settled tank.
+#[derive(Clone, Debug, Serialize)]
+pub struct HydrostaticRow {
+    /// "f32" or "f64".
+    pub precision: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Settling time [s].
+    pub end_time: f64,
+    /// Mean pressure in the mid-depth band [Pa].
+    pub pressure_mid: f64,
+    /// Hydrostatic pressure averaged over the same particles [Pa].
+    pub pressure_expected: f64,
+    /// `|pressure_mid / pressure_expected − 1|` in percent.
+    pub pressure_error_percent: f64,
+    /// Particles in the band.
+    pub band_particles: usize,
+    /// Mean fluid speed at the end, in percent of `sqrt(g H)`.
+    pub mean_speed_percent: f64,
+    /// Fluid particles that left the tank.
+    pub leaked_particles: usize,
+    /// Solver wall time [s].
+    pub wall_seconds: f64,
+}
+
+struct Settle;
+
+impl SolverTypes for Settle {
+    type Output = HydrostaticRow;
+
+    fn call<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+        self,
+        case: &Case,
+    ) -> Result<HydrostaticRow, RunError> {
+        let started = std::time::Instant::now();
+        let (mut solver, scene) = build_solver::<T, D, K, B>(case, case.threads)?;
+        let end = case.time.end;
+        while solver.time < end - 1e-12 {
+            solver.step(end)?;
+        }
+        let depth = case.reference_depth();
+        let dx = case.spacing();
+        let g = case.fluid.gravity;
+        let rho0 = case.fluid.density;
+        let length = scene.length;
+        let width = case.geometry.tank_width();
+        let p = &solver.particles;
+        let (mut sum_p, mut sum_expected, mut count) = (0.0, 0.0, 0usize);
+        let mut speed = 0.0;
+        for i in 0..p.n_fluid {
+            let x = &p.x[i];
+            speed += p.v[i].norm().to_f64();
+            let y = x[1].to_f64();
+            let central = |k: usize, extent: f64| {
+                let c = x[k].to_f64();
+                c > 0.25 * extent && c < 0.75 * extent
+            };
+            if (y - 0.5 * depth).abs() < dx && central(0, length) && (D == 2 || central(2, width))
+            {
+                sum_p += p.p[i].to_f64();
+                sum_expected += rho0 * g * (depth - y);
+                count += 1;
+            }
+        }
+        let n = count.max(1) as f64;
+        let pressure_mid = sum_p / n;
+        let pressure_expected = sum_expected / n;
+        Ok(HydrostaticRow {
+            precision: T::NAME.into(),
+            dimension: D,
+            fluid_particles: p.n_fluid,
+            steps: solver.steps,
+            end_time: solver.time,
+            pressure_mid,
+            pressure_expected,
+            pressure_error_percent: 100.0 * (pressure_mid / pressure_expected - 1.0).abs(),
+            band_particles: count,
+            mean_speed_percent: 100.0 * speed / p.n_fluid.max(1) as f64 / (g * depth).sqrt(),
+            leaked_particles: solver.leaked_particles(),
+            wall_seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Settles one hydrostatic case and measures it.
+///
+/// # Errors
+/// [`RunError`] when the case cannot be run or the run diverges.
+pub fn settle(case: &Case) -> Result<HydrostaticRow, RunError> {
+    dispatch(case, Settle)
+}
+
+/// The project's hydrostatic case in `dimension` (2 or 3) and `precision`
+/// ("f32" | "f64"), with further `--set`-style overrides.
+///
+/// # Errors
+/// [`CaseError`] for an invalid override.
+pub fn case(
+    dimension: usize,
+    precision: &str,
+    overrides: &[(&str, &str)],
+) -> Result<Case, CaseError> {
+    let text = if dimension == 3 {
+        HYDROSTATIC_3D
+    } else {
+        HYDROSTATIC_2D
+    };
+    let mut all = vec![("precision".to_owned(), format!("\"{precision}\""))];
+    all.extend(overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    Case::from_toml_str_with_overrides(text, &all)
+}
+
+/// The Markdown table of a set of rows.
+pub fn markdown(rows: &[HydrostaticRow]) -> String {
+    let mut md = String::from(
+        "# Hydrostatic tank\n\nPressure at mid-depth against rho0 g (H - y) (target: within 2 %), \
+         mean speed against sqrt(g H) (target: below 1 %), after settling.\n\n\
+         | D | precision | fluid particles | t [s] | steps | p mid [Pa] | expected [Pa] | error [%] | mean speed [% sqrt(gH)] | leaked |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        md += &format!(
+            "| {} | {} | {} | {:.2} | {} | {:.2} | {:.2} | {:.3} | {:.4} | {} |\n",
+            r.dimension,
+            r.precision,
+            r.fluid_particles,
+            r.end_time,
+            r.steps,
+            r.pressure_mid,
+            r.pressure_expected,
+            r.pressure_error_percent,
+            r.mean_speed_percent,
+            r.leaked_particles
+        );
+    }
+    md
+}
