@@ -1,5 +1,60 @@
-//! sphlab: weakly-compressible SPH for free-surface flows.
-#![doc = "(crate tutorial: written with the solver)"]
+//! # sphlab
+//!
+//! Weakly-compressible SPH (smoothed-particle hydrodynamics) for free-surface flows,
+//! after the method of "Modelling dam break by SPH" (the source paper; its equations
+//! are rendered in English in the project's `SPEC.md`): cubic-spline kernel, Tait
+//! equation of state, continuity, momentum with the viscous stress tensor and
+//! Monaghan's artificial viscosity, the paper's predictor–corrector with an adaptive
+//! step, and Morris or Monaghan boundary particles.
+//!
+//! ## Vocabulary
+//! - [`Real`]: the float type, `f32` or `f64`. Constants go through `T::lit(0.5)`.
+//! - [`Vector<T, D>`]: an `nalgebra` column vector; `D` (2 or 3) is a const generic
+//!   everywhere, so 2-D and 3-D build together.
+//! - [`solver::Solver<T, D, K, B>`]: the solver, generic over precision, dimension,
+//!   kernel `K` ([`kernel::CubicSpline`], [`kernel::WendlandC2`],
+//!   [`kernel::QuinticSpline`]) and boundary model `B` ([`boundary::Morris1997`],
+//!   [`boundary::Monaghan1994`], [`boundary::Reflective`]). The viscosity operator
+//!   ([`viscosity::Viscosity`]) is picked once per pass.
+//! - [`case::Case`]: a case file; [`run::dispatch`] is the one place where its names
+//!   (`precision = "f32"`, `kernel = "wendland_c2"`, …) become those types.
+//!
+//! ## A 2-D dam break in a few lines
+//! ```
+//! use sphlab::boundary::Morris1997;
+//! use sphlab::case::{Case, DAM_BREAK_WET_BED};
+//! use sphlab::kernel::CubicSpline;
+//! use sphlab::run::build_solver;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! // The paper's wet-bed dam break at the coarse preset (35 particles across the
+//! // 0.15 m column), with one override, as `--set` would give it.
+//! let overrides = [("resolution.preset".to_owned(), "coarse".to_owned())];
+//! let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)?;
+//! let (mut solver, scene) = build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 1)?;
+//! let t_end = 0.002;
+//! while solver.time < t_end {
+//!     solver.step(t_end)?; // stops exactly at t_end
+//! }
+//! let p = &solver.particles;
+//! assert_eq!(solver.leaked_particles(), 0);
+//! println!(
+//!     "{} fluid, {} boundary particles, gate at x = {:?} m, {} steps, last dt = {:.2e} s",
+//!     p.n_fluid, p.n_boundary(), scene.gate_x, solver.steps, solver.last_dt.0
+//! );
+//! # Ok(())
+//! # }
+//! ```
+//! The `sphlab` binary does the same from a case file and writes VTK frames, a CSV
+//! time series, PNG pictures and `summary.json` ([`run::run_case`]).
+//!
+//! ## Conventions
+//! - SI units throughout; y (axis 1) points up in 2-D and 3-D, gravity along −y.
+//! - Pairs: `x_ij = x_i − x_j`, `v_ij = v_i − v_j`, `grad_w = ∇_i W(x_ij, h_ij)`,
+//!   `h_ij = (h_i + h_j)/2`; suffixes `_i`, `_j`, `_ij`.
+//! - Particle state is structure-of-arrays ([`particles::Particles`]), fluid first.
+//! - Every pair pass is a gather over CSR neighbour lists in fixed chunks, so results
+//!   are bitwise identical on any number of threads.
 
 pub mod boundary;
 pub mod case;
