@@ -1,3 +1,333 @@
-//! sphlab benchmarks (written with the solver).
+//! sphlab benchmarks: one criterion binary, four groups.
+//!
+//! - `neighbours`: `Neighbours::rebuild` (cell grid by counting sort + CSR lists).
+//! - `density`: pass A, `physics::continuity_and_strain` (dρ/dt and the strain rate).
+//! - `forces`: pass B, `physics::momentum` (dv/dt).
+//! - `step`: one full `Solver::step` (rebuild, both passes, Δt, update, EOS, checks).
+//!
+//! Each group runs over f32 and f64, 2-D and 3-D. Benchmark ids read
+//! `<group>/<precision>-<D>d/<particles>`.
+//!
+//! The scene is the same everywhere and fully deterministic: a block of fluid
+//! particles on a square (cubic) lattice of spacing `dx`, sites at `(i + 1/2) dx`,
+//! each moved by a jitter of at most ±5 % of `dx` per axis taken from a hash of its
+//! index, in a box that is periodic along every axis (no walls, no boundary
+//! particles, no free surface, so every particle has a full neighbourhood). The
+//! velocity is a Taylor–Green vortex evaluated at the jittered positions, the density
+//! is ρ0 and the mass ρ0 dxᴰ. Kernel: cubic spline with h = 1.3 dx; viscosity: the
+//! paper's deviatoric stress form (µ = 10⁻³ Pa·s) plus artificial viscosity
+//! (α = β = 1, ε = 0.1); constant Tait stiffness with c0 = 10 U; no body force.
+//! The boundary model type is Morris1997, which never acts here (there are no walls).
+//!
+//! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648.
+//! With a support of 2.6 dx that is about 20 (2-D) and 72 (3-D) neighbours a particle.
+//!
+//! Throughput is `Throughput::Elements(pairs)`: the number of (particle, neighbour)
+//! entries in the neighbour lists of the initial state, so every group reports
+//! interactions per second. In `step` every iteration starts from the initial
+//! particles (restored outside the timed region), so each one rebuilds the same lists
+//! and does the same work.
+//!
+//! Every pass runs on a 2-thread pool (`Parallelism::new(2)`), inside
+//! `Parallelism::install` as the solver does; results do not depend on the count.
+//! Sample size 10, flat sampling and a short measurement time keep the whole
+//! `cargo bench` to a few minutes on two cores.
 
-fn main() {}
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
+use criterion::{measurement::WallTime, SamplingMode, Throughput};
+use sphlab::boundary::{Morris1997, WallParams};
+use sphlab::eos::{Stiffness, Tait};
+use sphlab::kernel::{CubicSpline, Kernel};
+use sphlab::neighbours::{Neighbours, Periodicity};
+use sphlab::particles::{Particles, Seed};
+use sphlab::physics::{self, ArtificialViscosity, Fields, Physics};
+use sphlab::solver::{Parallelism, Solver, TimeStepping};
+use sphlab::viscosity::{DeviatoricStress, Viscosity};
+use sphlab::{Real, Tensor, Vector};
+use std::f64::consts::PI;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Worker threads of every pass.
+const THREADS: usize = 2;
+/// Lattice spacing [m].
+const DX: f64 = 0.01;
+/// `h = SMOOTHING_RATIO · dx`.
+const SMOOTHING_RATIO: f64 = 1.3;
+/// Taylor–Green velocity amplitude [m/s].
+const U: f64 = 1.0;
+/// Reference density [kg/m³].
+const RHO0: f64 = 1000.0;
+
+type Bench<T, const D: usize> = Solver<T, D, CubicSpline, Morris1997>;
+
+/// The sizes benchmarked: (dimension, lattice sites per axis).
+const SIZES_2D: [usize; 2] = [100, 320];
+const SIZES_3D: [usize; 1] = [22];
+
+/// A uniform value in `[-1/2, 1/2)` from a hash (SplitMix64) of `(i, axis)`.
+fn jitter(i: usize, axis: usize) -> f64 {
+    let mut z = (i as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((axis as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+}
+
+/// Taylor–Green vortex of wavelength `length` (2-D, or the classic 3-D one).
+fn taylor_green<const D: usize>(x: &[f64; D], length: f64) -> [f64; D] {
+    let k = 2.0 * PI / length;
+    let mut v = [0.0; D];
+    let (sx, cx) = (k * x[0]).sin_cos();
+    let (sy, cy) = (k * x[1]).sin_cos();
+    let cz = x.get(2).map_or(1.0, |z| (k * z).cos());
+    v[0] = U * sx * cy * cz;
+    v[1] = -U * cx * sy * cz;
+    v
+}
+
+/// The jittered periodic lattice of `n` sites per axis, as a ready solver (pressures
+/// evaluated, neighbour lists built, rates evaluated once).
+fn lattice<T: Real, const D: usize>(n: usize) -> Bench<T, D> {
+    let length = n as f64 * DX;
+    let total = n.pow(D as u32);
+    let m = RHO0 * DX.powi(D as i32);
+    let fluid: Vec<Seed<T, D>> = (0..total)
+        .map(|i| {
+            let mut x = [0.0; D];
+            let mut rest = i;
+            for (k, xk) in x.iter_mut().enumerate() {
+                *xk = ((rest % n) as f64 + 0.5 + 0.1 * jitter(i, k)) * DX;
+                rest /= n;
+            }
+            let v = taylor_green(&x, length);
+            Seed {
+                x: Vector::from_fn(|k, _| T::lit(x[k])),
+                v: Vector::from_fn(|k, _| T::lit(v[k])),
+                rho: T::lit(RHO0),
+                m: T::lit(m),
+                h: T::lit(SMOOTHING_RATIO * DX),
+            }
+        })
+        .collect();
+    let c0 = 10.0 * U;
+    let gamma = 7.0;
+    let physics = Physics {
+        eos: Tait {
+            rho0: T::lit(RHO0),
+            gamma: T::lit(gamma),
+            stiffness: Stiffness::Constant {
+                b: T::lit(RHO0 * c0 * c0 / gamma),
+            },
+        },
+        mu: T::lit(1.0e-3),
+        body_force: Vector::zeros(),
+        av: ArtificialViscosity {
+            alpha: T::lit(1.0),
+            beta: T::lit(1.0),
+            epsilon: T::lit(0.1),
+        },
+        walls: WallParams {
+            lj_strength: T::zero(),
+            lj_r0: T::lit(DX),
+            beta_max: T::lit(1.5),
+        },
+    };
+    let stepping = TimeStepping {
+        cfl: T::lit(0.25),
+        fixed: None,
+    };
+    let par = Parallelism::new(THREADS).expect("thread pool");
+    let mut solver = Bench::<T, D>::new(
+        Particles::new(&fluid, &[]),
+        Vec::new(),
+        physics,
+        Viscosity::Tensor,
+        stepping,
+        par,
+    );
+    solver.periodic = Periodicity {
+        axes: [Some((T::zero(), T::lit(length))); D],
+    };
+    solver.evaluate_rates().expect("neighbour grid");
+    solver
+}
+
+/// The read-only view the passes take, built as `Solver::rates` builds it.
+fn fields<T: Real, const D: usize>(s: &Bench<T, D>) -> Fields<'_, T, D> {
+    let p = &s.particles;
+    Fields {
+        n_fluid: p.n_fluid,
+        x: &p.x,
+        v: &p.v,
+        rho: &p.rho,
+        p: &p.p,
+        c: &p.c,
+        h: &p.h,
+        m: &p.m,
+        wall: &p.wall,
+        depth: &p.depth,
+        strain: &p.strain,
+        walls: &s.walls,
+        periodic: &s.periodic,
+    }
+}
+
+fn id<T: Real, const D: usize>(n: usize) -> BenchmarkId {
+    BenchmarkId::new(format!("{}-{D}d", T::NAME), n.pow(D as u32))
+}
+
+fn configure(group: &mut BenchmarkGroup<'_, WallTime>) {
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1));
+}
+
+/// Runs `case::<T, D>` for every precision, dimension and size.
+macro_rules! every_case {
+    ($case:ident, $group:expr $(, $arg:expr)*) => {
+        for n in SIZES_2D {
+            $case::<f32, 2>($group, n $(, $arg)*);
+            $case::<f64, 2>($group, n $(, $arg)*);
+        }
+        for n in SIZES_3D {
+            $case::<f32, 3>($group, n $(, $arg)*);
+            $case::<f64, 3>($group, n $(, $arg)*);
+        }
+    };
+}
+
+fn neighbours_case<T: Real, const D: usize>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    n: usize,
+    par: &Parallelism,
+) {
+    let s = lattice::<T, D>(n);
+    let p = &s.particles;
+    let support = T::lit(CubicSpline::SUPPORT);
+    // Warm the buffers once, as the solver's are after its first step.
+    let mut grid = Neighbours::<T, D>::default();
+    par.install(|| grid.rebuild(&p.x, &p.h, p.n_fluid, support, &s.periodic))
+        .expect("neighbour grid");
+    group.throughput(Throughput::Elements(grid.pair_count() as u64));
+    group.bench_function(id::<T, D>(n), |b| {
+        b.iter(|| {
+            par.install(|| grid.rebuild(black_box(&p.x), &p.h, p.n_fluid, support, &s.periodic))
+                .expect("neighbour grid");
+            black_box(&grid.chunks);
+        });
+    });
+}
+
+fn density_case<T: Real, const D: usize>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    n: usize,
+    par: &Parallelism,
+) {
+    let s = lattice::<T, D>(n);
+    let f = fields(&s);
+    let lists = &s.neighbours.chunks;
+    let mut drho = vec![T::zero(); s.particles.len()];
+    let mut strain = vec![Tensor::<T, D>::zeros(); s.particles.len()];
+    group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
+    group.bench_function(id::<T, D>(n), |b| {
+        b.iter(|| {
+            par.install(|| {
+                physics::continuity_and_strain::<T, D, CubicSpline, Morris1997, DeviatoricStress>(
+                    black_box(&f),
+                    &s.physics,
+                    lists,
+                    &mut drho,
+                    &mut strain,
+                );
+            });
+            black_box((&drho, &strain));
+        });
+    });
+}
+
+fn forces_case<T: Real, const D: usize>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    n: usize,
+    par: &Parallelism,
+) {
+    // `lattice` has evaluated the rates once, so the strain rates pass B reads are set.
+    let s = lattice::<T, D>(n);
+    let f = fields(&s);
+    let lists = &s.neighbours.chunks;
+    let mut dv = vec![Vector::<T, D>::zeros(); s.particles.len()];
+    group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
+    group.bench_function(id::<T, D>(n), |b| {
+        b.iter(|| {
+            par.install(|| {
+                physics::momentum::<T, D, CubicSpline, Morris1997, DeviatoricStress>(
+                    black_box(&f),
+                    &s.physics,
+                    lists,
+                    &mut dv,
+                );
+            });
+            black_box(&dv);
+        });
+    });
+}
+
+fn step_case<T: Real, const D: usize>(group: &mut BenchmarkGroup<'_, WallTime>, n: usize) {
+    let mut s = lattice::<T, D>(n);
+    let initial = s.particles.clone();
+    group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
+    group.bench_function(id::<T, D>(n), |b| {
+        // Each iteration restores the initial particles (untimed) and times one step
+        // from them, so every iteration does the same work on the same lists.
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                s.particles.clone_from(&initial);
+                let start = Instant::now();
+                s.step(f64::INFINITY).expect("step");
+                total += start.elapsed();
+            }
+            total
+        });
+    });
+}
+
+fn neighbours(c: &mut Criterion) {
+    let par = Parallelism::new(THREADS).expect("thread pool");
+    let mut group = c.benchmark_group("neighbours");
+    configure(&mut group);
+    every_case!(neighbours_case, &mut group, &par);
+    group.finish();
+}
+
+fn density(c: &mut Criterion) {
+    let par = Parallelism::new(THREADS).expect("thread pool");
+    let mut group = c.benchmark_group("density");
+    configure(&mut group);
+    every_case!(density_case, &mut group, &par);
+    group.finish();
+}
+
+fn forces(c: &mut Criterion) {
+    let par = Parallelism::new(THREADS).expect("thread pool");
+    let mut group = c.benchmark_group("forces");
+    configure(&mut group);
+    every_case!(forces_case, &mut group, &par);
+    group.finish();
+}
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    configure(&mut group);
+    // Ten steps of the largest cases take about 2 s on two cores.
+    group.measurement_time(Duration::from_secs(2));
+    every_case!(step_case, &mut group);
+    group.finish();
+}
+
+criterion_group!(benches, neighbours, density, forces, step);
+criterion_main!(benches);

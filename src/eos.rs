@@ -109,7 +109,7 @@ mod tests {
 
     #[test]
     fn sound_speed_of_constant_form() {
-        let b = 200.0 * 1000.0 * 9.81 * 0.15 / 7.0;
+        let b: f64 = 200.0 * 1000.0 * 9.81 * 0.15 / 7.0;
         let eos = Tait {
             rho0: 1000.0,
             gamma: 7.0,
