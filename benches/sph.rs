@@ -20,7 +20,7 @@
 //! The boundary model type is Morris1997, which never acts here (there are no walls).
 //!
 //! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648.
-//! With a support of 2.6 dx that is about 20 (2-D) and 72 (3-D) neighbours a particle.
+//! With a support of 2.6 dx that is 20 (2-D) and 80 (3-D) neighbours a particle.
 //!
 //! Throughput is `Throughput::Elements(pairs)`: the number of (particle, neighbour)
 //! entries in the neighbour lists of the initial state, so every group reports
@@ -61,7 +61,7 @@ const RHO0: f64 = 1000.0;
 
 type Bench<T, const D: usize> = Solver<T, D, CubicSpline, Morris1997>;
 
-/// The sizes benchmarked: (dimension, lattice sites per axis).
+/// The sizes benchmarked, in lattice sites per axis (2-D, then 3-D).
 const SIZES_2D: [usize; 2] = [100, 320];
 const SIZES_3D: [usize; 1] = [22];
 
