@@ -285,7 +285,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(never)]
     fn gather(
         &self,
         i: usize,

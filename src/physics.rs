@@ -107,7 +107,8 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         });
 }
 
-#[inline(always)]
+// One call per particle, not per pair: kept out of line so profiles name it.
+#[inline(never)]
 fn pass_a_particle<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
@@ -206,7 +207,7 @@ pub fn momentum<T, const D: usize, K, B, V>(
         });
 }
 
-#[inline(always)]
+#[inline(never)]
 fn pass_b_particle<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
