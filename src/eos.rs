@@ -100,7 +100,10 @@ mod tests {
         for y in [0.0, 0.03, 0.1, 0.14] {
             let b = eos.stiffness_at(y);
             let rho = eos.density_for_pressure(rho0 * g * (h - y), b);
-            assert!((rho - expected).abs() < 1e-9, "y = {y}: {rho} vs {expected}");
+            assert!(
+                (rho - expected).abs() < 1e-9,
+                "y = {y}: {rho} vs {expected}"
+            );
             let (p, _) = eos.pressure_and_sound_speed(rho, b);
             assert!((p - rho0 * g * (h - y)).abs() < 1e-6);
         }
@@ -109,7 +112,7 @@ mod tests {
 
     #[test]
     fn sound_speed_of_constant_form() {
-        let b = 200.0 * 1000.0 * 9.81 * 0.15 / 7.0;
+        let b: f64 = 200.0 * 1000.0 * 9.81 * 0.15 / 7.0;
         let eos = Tait {
             rho0: 1000.0,
             gamma: 7.0,

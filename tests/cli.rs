@@ -1,0 +1,303 @@
+//! Guards the `sphlab` command line: a bad case file or `--set` must stop with exit
+//! code 2 and a message on stderr naming the offending key (or file), before any
+//! work is done (no output folder, no `summary.json`); and a good short run must
+//! exit 0 and write the summary, the VTK series, the CSV time series and a PNG.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A fresh, empty scratch folder for one test under cargo's per-target temp dir.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).expect("old scratch folder can be removed");
+    }
+    std::fs::create_dir_all(&dir).expect("scratch folder can be created");
+    dir
+}
+
+fn sphlab(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(args)
+        .output()
+        .expect("the sphlab binary runs")
+}
+
+/// Writes `text` as a case file, runs `sphlab run FILE --out OUT --quiet EXTRA...`
+/// and checks exit code 2, that stderr names `key`, and that no output was made.
+fn rejects(name: &str, text: &str, extra: &[&str], key: &str) {
+    let dir = scratch(name);
+    let case = dir.join("case.toml");
+    std::fs::write(&case, text).expect("case file can be written");
+    rejects_file(&dir, &case, extra, key);
+}
+
+fn rejects_file(dir: &Path, case: &Path, extra: &[&str], key: &str) {
+    let out = dir.join("out");
+    let mut args = vec![
+        "run",
+        case.to_str().expect("scratch path is UTF-8"),
+        "--out",
+        out.to_str().expect("scratch path is UTF-8"),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let result = sphlab(&args);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(
+        result.status.code(),
+        Some(2),
+        "expected exit code 2 for a case naming {key}; stderr:\n{stderr}"
+    );
+    assert!(
+        stderr.contains(key),
+        "stderr does not name {key}:\n{stderr}"
+    );
+    assert!(
+        !out.join("summary.json").exists(),
+        "a rejected case wrote a summary"
+    );
+    assert!(!out.exists(), "a rejected case created its output folder");
+}
+
+#[test]
+fn unknown_key() {
+    rejects(
+        "unknown-key",
+        "name = \"x\"\nkernal = \"cubic_spline\"\n",
+        &[],
+        "kernal",
+    );
+}
+
+#[test]
+fn unknown_key_in_a_section() {
+    rejects(
+        "unknown-section-key",
+        "[time]\nend = 0.1\nstop = 1.0\n",
+        &[],
+        "time.stop",
+    );
+}
+
+#[test]
+fn negative_viscosity() {
+    rejects(
+        "negative-viscosity",
+        "[fluid]\nviscosity = -1.0\n",
+        &[],
+        "fluid.viscosity",
+    );
+}
+
+#[test]
+fn zero_particles_per_depth() {
+    rejects(
+        "zero-particles",
+        "[resolution]\nparticles_per_depth = 0\n",
+        &[],
+        "resolution.particles_per_depth",
+    );
+}
+
+#[test]
+fn negative_particles_per_depth() {
+    // The spacing is depth / particles_per_depth: a negative count is a negative spacing.
+    rejects(
+        "negative-particles",
+        "[resolution]\nparticles_per_depth = -35\n",
+        &[],
+        "resolution.particles_per_depth",
+    );
+}
+
+#[test]
+fn depth_above_the_tank() {
+    rejects(
+        "depth-above-tank",
+        "[geometry]\nkind = \"hydrostatic\"\ntank_height = 0.4\ndepth = 0.5\n",
+        &[],
+        "geometry.depth",
+    );
+}
+
+#[test]
+fn reservoir_above_the_tank() {
+    rejects(
+        "reservoir-above-tank",
+        "[geometry]\ntank_height = 0.3\nreservoir_depth = 0.4\n",
+        &[],
+        "geometry.reservoir_depth",
+    );
+}
+
+#[test]
+fn gate_outside_the_tank() {
+    rejects(
+        "gate-outside",
+        "[geometry]\ntank_length = 1.5\nreservoir_length = 1.6\n",
+        &[],
+        "geometry.reservoir_length",
+    );
+}
+
+#[test]
+fn wrong_type() {
+    rejects(
+        "wrong-type",
+        "[fluid]\ndensity = \"1000\"\n",
+        &[],
+        "fluid.density",
+    );
+}
+
+#[test]
+fn unknown_kernel() {
+    rejects("unknown-kernel", "kernel = \"gaussian\"\n", &[], "kernel");
+}
+
+#[test]
+fn bad_set_key() {
+    rejects(
+        "bad-set-key",
+        "",
+        &["--set", "time.ending=1.0"],
+        "time.ending",
+    );
+}
+
+#[test]
+fn bad_set_value() {
+    rejects(
+        "bad-set-value",
+        "",
+        &["--set", "resolution.preset=ultra"],
+        "resolution.preset",
+    );
+}
+
+#[test]
+fn set_without_a_value() {
+    rejects("set-without-value", "", &["--set", "time.end"], "time.end");
+}
+
+#[test]
+fn snapshot_after_the_end() {
+    rejects(
+        "snapshot-after-end",
+        "[time]\nend = 0.6\n[output]\nsnapshots = [0.1, 0.7]\n",
+        &[],
+        "output.snapshots",
+    );
+}
+
+#[test]
+fn zero_gravity() {
+    // Valid to the schema (gravity >= 0) but refused when the solver is built: the
+    // Tait stiffness is set from g H. Still bad input, still before any output.
+    rejects(
+        "zero-gravity",
+        "[fluid]\ngravity = 0.0\n",
+        &[],
+        "fluid.gravity",
+    );
+}
+
+#[test]
+fn missing_file() {
+    let dir = scratch("missing-file");
+    let case = dir.join("no-such-case.toml");
+    rejects_file(&dir, &case, &[], "no-such-case.toml");
+}
+
+#[test]
+fn malformed_toml() {
+    // No key to name: the message must say the file is not TOML and where.
+    rejects(
+        "malformed-toml",
+        "[fluid\ndensity = 1000.0\n",
+        &[],
+        "line 1",
+    );
+    rejects(
+        "malformed-toml-2",
+        "[fluid\ndensity = 1000.0\n",
+        &[],
+        "TOML",
+    );
+}
+
+#[test]
+fn good_short_run_writes_every_output() {
+    let dir = scratch("good-run");
+    let out = dir.join("out");
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    let result = sphlab(&[
+        "run",
+        case.to_str().expect("manifest path is UTF-8"),
+        "--set",
+        "time.end=0.01",
+        "--out",
+        out.to_str().expect("scratch path is UTF-8"),
+        "--quiet",
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(0), "stderr:\n{stderr}");
+
+    let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json written");
+    let summary: serde_json::Value = serde_json::from_str(&text).expect("summary.json is JSON");
+    for key in [
+        "fluid_particles",
+        "boundary_particles",
+        "steps",
+        "end_time",
+        "wall_seconds",
+        "pair_interactions",
+        "threads",
+        "precision",
+        "dimension",
+        "kernel",
+        "boundary",
+        "leaked_particles",
+    ] {
+        assert!(
+            summary.get(key).is_some(),
+            "summary.json lacks {key}:\n{text}"
+        );
+    }
+    let number = |key: &str| {
+        summary[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} is not a number"))
+    };
+    assert!(number("fluid_particles") > 0.0);
+    assert!(number("boundary_particles") > 0.0);
+    assert!(number("steps") > 0.0);
+    assert!((number("end_time") - 0.01).abs() < 1e-9, "end_time: {text}");
+    assert!(number("wall_seconds") > 0.0);
+    assert!(number("pair_interactions") > 0.0);
+    assert!(number("threads") >= 1.0);
+    assert_eq!(number("leaked_particles"), 0.0);
+    assert_eq!(number("dimension"), 2.0);
+    assert_eq!(summary["precision"], "f64");
+    assert_eq!(summary["kernel"], "cubic_spline");
+    assert_eq!(summary["boundary"], "morris");
+
+    assert!(out.join("particles.pvd").is_file(), "no particles.pvd");
+    let has = |folder: &Path, extension: &str| {
+        std::fs::read_dir(folder)
+            .map(|entries| {
+                entries
+                    .filter_map(Result::ok)
+                    .any(|e| e.path().extension().is_some_and(|x| x == extension))
+            })
+            .unwrap_or(false)
+    };
+    assert!(has(&out.join("frames"), "vtu"), "no frames/*.vtu");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("timeseries.csv written");
+    assert!(
+        csv.lines().count() >= 2,
+        "timeseries.csv has no data rows:\n{csv}"
+    );
+    assert!(has(&out, "png"), "no PNG picture");
+}

@@ -1,0 +1,89 @@
+//! Guards the promise that results do not depend on the thread count: the coarse
+//! wet-bed dam break (cubic spline, Morris walls, tensor viscosity, moving gate),
+//! stepped 100 times on one thread and on two, must give bitwise-identical
+//! positions, velocities, densities, pressures, times and pair counts.
+
+use sphlab::boundary::Morris1997;
+use sphlab::case::{Case, DAM_BREAK_WET_BED};
+use sphlab::kernel::CubicSpline;
+use sphlab::run::build_solver;
+use sphlab::solver::Solver;
+use sphlab::Real;
+
+const STEPS: u64 = 100;
+
+fn coarse_dam_break<T: Real>(threads: usize) -> Solver<T, 2, CubicSpline, Morris1997> {
+    let overrides = [("resolution.preset".to_string(), "coarse".to_string())];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("shipped case is valid");
+    let (mut solver, _) =
+        build_solver::<T, 2, CubicSpline, Morris1997>(&case, threads).expect("solver builds");
+    assert_eq!(solver.threads(), threads);
+    for _ in 0..STEPS {
+        solver
+            .step(case.time.end)
+            .unwrap_or_else(|e| panic!("dam break diverged: {e}"));
+    }
+    solver
+}
+
+/// Every bit of the state that the thread count could change, in a comparable form.
+fn fingerprint<T: Real>(
+    s: &Solver<T, 2, CubicSpline, Morris1997>,
+) -> Vec<(&'static str, Vec<u64>)> {
+    let p = &s.particles;
+    let vectors = |v: &[sphlab::Vector<T, 2>]| {
+        v.iter()
+            .flat_map(|x| x.iter().map(|c| c.bits()).collect::<Vec<_>>())
+            .collect()
+    };
+    let scalars = |f: &[T]| f.iter().map(|c| c.bits()).collect();
+    vec![
+        ("position", vectors(&p.x)),
+        ("velocity", vectors(&p.v)),
+        ("half-step velocity", vectors(&p.v_half)),
+        ("density", scalars(&p.rho)),
+        ("pressure", scalars(&p.p)),
+        ("time", vec![s.time.to_bits()]),
+        ("steps", vec![s.steps]),
+        ("pair interactions", vec![s.pair_interactions]),
+    ]
+}
+
+fn check_bitwise<T: Real>() {
+    let one = coarse_dam_break::<T>(1);
+    let two = coarse_dam_break::<T>(2);
+    println!(
+        "determinism {}: {} fluid + {} boundary particles, {} steps to t = {:.5} s, {} pair interactions",
+        T::NAME,
+        one.particles.n_fluid,
+        one.particles.n_boundary(),
+        one.steps,
+        one.time,
+        one.pair_interactions
+    );
+    // The run must have moved something, or the comparison proves nothing.
+    let moving = (0..one.particles.n_fluid)
+        .filter(|&i| one.particles.v[i].norm().to_f64() > 1e-3)
+        .count();
+    assert!(moving > 100, "only {moving} fluid particles are moving");
+    for ((name, a), (_, b)) in fingerprint(&one).into_iter().zip(fingerprint(&two)) {
+        assert_eq!(a.len(), b.len(), "{name}: lengths differ");
+        if let Some(k) = (0..a.len()).find(|&k| a[k] != b[k]) {
+            panic!(
+                "{name} differs between 1 and 2 threads at entry {k}: {:#x} vs {:#x}",
+                a[k], b[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn dam_break_f64_is_bitwise_identical_on_one_and_two_threads() {
+    check_bitwise::<f64>();
+}
+
+#[test]
+fn dam_break_f32_is_bitwise_identical_on_one_and_two_threads() {
+    check_bitwise::<f32>();
+}

@@ -1,0 +1,204 @@
+//! Guards exact momentum conservation: in a fully periodic box of fluid with no walls
+//! and no body force, every pair force (pressure, artificial viscosity, the viscous
+//! stress tensor) is antisymmetric, so the total momentum `Σ m v` may change only by
+//! round-off. A smooth, non-uniform initial velocity (a uniform drift, a sinusoidal
+//! shear and a compressive mode, so pressure, artificial viscosity and viscous stress
+//! all act) is stepped with the adaptive step and the drift in `Σ m v`, relative to
+//! `Σ m |v|` at t = 0, is bounded:
+//! - f64: 1e-12;
+//! - f32: 100 ε32 ≈ 1.2e-5 (see `F32_BOUND` for why).
+
+use sphlab::boundary::{Morris1997, WallParams};
+use sphlab::eos::{Stiffness, Tait};
+use sphlab::kernel::CubicSpline;
+use sphlab::neighbours::Periodicity;
+use sphlab::particles::{Particles, Seed};
+use sphlab::physics::{ArtificialViscosity, Physics};
+use sphlab::solver::{Parallelism, Solver, TimeStepping};
+use sphlab::viscosity::Viscosity;
+use sphlab::{Real, Vector};
+use std::f64::consts::PI;
+
+/// Lattice spacing [m].
+const DX: f64 = 0.01;
+/// Rest density [kg/m³].
+const RHO0: f64 = 1000.0;
+/// Reference sound speed [m/s]; the flow's peak speed (0.35 m/s) stays below Mach 0.05.
+const C0: f64 = 10.0;
+
+/// The f32 bound: 100 ε32 ≈ 1.2e-5. The pair forces are exactly antisymmetric bit
+/// for bit (`x_ji = −x_ij`, and every pair coefficient is built from commutative
+/// sums), so `Σ m v` moves only by the rounding of the per-particle sums and
+/// velocity updates: a random walk of about `sqrt(steps) · ε ≈ 32 ε` of `Σ m |v|`
+/// at most over 1 000 steps (measured: 7 ε in f64 over 1 000 steps in 2-D, 38 ε
+/// over 200 steps in 3-D, 0.3 ε in f32). 100 ε allows three times that walk and is
+/// 45 times tighter, in ulps, than the f64 bound of 1e-12 (≈ 4 500 ε64).
+const F32_BOUND: f64 = 100.0 * f32::EPSILON as f64;
+
+/// A periodic box of `n^D` particles on the lattice `(i + 1/2) dx`, period `n dx`,
+/// with velocity `v(x) = U + A sin(2π y/L) e_x + A cos(2π x/L) e_y + B sin(2π x/L) e_x`
+/// (plus `A sin(2π x/L) e_z` in 3-D), constant-stiffness Tait EOS, tensor viscosity.
+fn periodic_box<T: Real, const D: usize>(n: usize) -> Solver<T, D, CubicSpline, Morris1997> {
+    let period = n as f64 * DX;
+    let k = 2.0 * PI / period;
+    let (drift, shear, compress) = (0.2, 0.1, 0.05);
+    let mut seeds = Vec::new();
+    let mut idx = [0usize; D];
+    loop {
+        let x: [f64; D] = std::array::from_fn(|a| (idx[a] as f64 + 0.5) * DX);
+        let mut v = [0.0; D];
+        v[0] = drift + shear * (k * x[1]).sin() + compress * (k * x[0]).sin();
+        v[1] = 0.5 * drift + shear * (k * x[0]).cos();
+        if D == 3 {
+            v[2] = -0.3 * drift + shear * (k * x[0]).sin() * (k * x[1]).cos();
+        }
+        seeds.push(Seed {
+            x: Vector::from_fn(|a, _| T::lit(x[a])),
+            v: Vector::from_fn(|a, _| T::lit(v[a])),
+            rho: T::lit(RHO0),
+            m: T::lit(RHO0 * DX.powi(D as i32)),
+            h: T::lit(1.3 * DX),
+        });
+        // Next lattice index, lexicographically.
+        let mut a = 0;
+        loop {
+            idx[a] += 1;
+            if idx[a] < n {
+                break;
+            }
+            idx[a] = 0;
+            a += 1;
+            if a == D {
+                return build(seeds, period);
+            }
+        }
+    }
+}
+
+fn build<T: Real, const D: usize>(
+    seeds: Vec<Seed<T, D>>,
+    period: f64,
+) -> Solver<T, D, CubicSpline, Morris1997> {
+    let gamma = 7.0;
+    // `physics_of` ties the stiffness to g H and refuses g = 0, so the physics is
+    // built here: B = ρ0 c0² / γ.
+    let physics = Physics {
+        eos: Tait {
+            rho0: T::lit(RHO0),
+            gamma: T::lit(gamma),
+            stiffness: Stiffness::Constant {
+                b: T::lit(RHO0 * C0 * C0 / gamma),
+            },
+        },
+        // ν = 1e-5 m²/s: the viscous stress is a visible part of the force, and the
+        // viscous step limit (0.125 h²/ν ≈ 2 s) stays far above the acoustic one.
+        mu: T::lit(1e-2),
+        body_force: Vector::zeros(),
+        av: ArtificialViscosity {
+            alpha: T::lit(1.0),
+            beta: T::lit(1.0),
+            epsilon: T::lit(0.1),
+        },
+        walls: WallParams {
+            lj_strength: T::zero(),
+            lj_r0: T::lit(DX),
+            beta_max: T::lit(1.5),
+        },
+    };
+    let stepping = TimeStepping {
+        cfl: T::lit(0.25),
+        fixed: None,
+    };
+    let par = Parallelism::new(1).expect("one worker thread starts");
+    let particles = Particles::new(&seeds, &[]);
+    let mut solver = Solver::new(
+        particles,
+        Vec::new(),
+        physics,
+        Viscosity::Tensor,
+        stepping,
+        par,
+    );
+    solver.periodic = Periodicity {
+        axes: [Some((T::zero(), T::lit(period))); D],
+    };
+    solver
+}
+
+/// `Σ m v` and `Σ m |v|` in f64 (the sums are taken in f64 whatever `T` is, so the
+/// measurement adds no f32 round-off of its own).
+fn momentum<T: Real, const D: usize>(s: &Solver<T, D, CubicSpline, Morris1997>) -> ([f64; D], f64) {
+    let p = &s.particles;
+    let mut total = [0.0; D];
+    let mut magnitude = 0.0;
+    for i in 0..p.n_fluid {
+        let m = p.m[i].to_f64();
+        for (a, t) in total.iter_mut().enumerate() {
+            *t += m * p.v[i][a].to_f64();
+        }
+        magnitude += m * p.v[i].map(|c| c.to_f64()).norm();
+    }
+    (total, magnitude)
+}
+
+/// Steps the box `steps` times and returns the largest relative drift of `Σ m v`
+/// seen after any step (relative to `Σ m |v|` at t = 0).
+fn drift<T: Real, const D: usize>(n: usize, steps: u64) -> f64 {
+    let mut solver = periodic_box::<T, D>(n);
+    let (p0, scale) = momentum(&solver);
+    let mut worst: f64 = 0.0;
+    let mut max_density_change: f64 = 0.0;
+    for _ in 0..steps {
+        solver
+            .step(f64::INFINITY)
+            .unwrap_or_else(|e| panic!("periodic box diverged: {e}"));
+        let (p, _) = momentum(&solver);
+        let change = (0..D).map(|a| (p[a] - p0[a]).powi(2)).sum::<f64>().sqrt();
+        worst = worst.max(change / scale);
+        let p = &solver.particles;
+        for i in 0..p.n_fluid {
+            max_density_change = max_density_change.max((p.rho[i].to_f64() / RHO0 - 1.0).abs());
+        }
+    }
+    // The flow must have done something for the test to mean anything.
+    let moved = solver.particles.x[0].map(|c| c.to_f64());
+    println!(
+        "momentum {}-D {}: {} particles, {} steps to t = {:.4} s: max |Δ Σ m v| / Σ m |v|(0) = {:.3e} \
+         ({:.1} ε); max |ρ/ρ0 − 1| = {:.2e}; particle 0 at {:?}",
+        D,
+        T::NAME,
+        solver.particles.n_fluid,
+        solver.steps,
+        solver.time,
+        worst,
+        worst / T::EPSILON.to_f64(),
+        max_density_change,
+        moved.as_slice(),
+    );
+    assert!(
+        max_density_change > 1e-5,
+        "the density hardly changed ({max_density_change:e}): pressure forces were not exercised"
+    );
+    worst
+}
+
+#[test]
+fn periodic_box_2d_f64_conserves_momentum() {
+    let worst = drift::<f64, 2>(20, 1_000);
+    assert!(worst <= 1e-12, "momentum drift {worst:e} exceeds 1e-12");
+}
+
+#[test]
+fn periodic_box_3d_f64_conserves_momentum() {
+    let worst = drift::<f64, 3>(10, 200);
+    assert!(worst <= 1e-12, "momentum drift {worst:e} exceeds 1e-12");
+}
+
+#[test]
+fn periodic_box_2d_f32_conserves_momentum() {
+    let worst = drift::<f32, 2>(20, 1_000);
+    assert!(
+        worst <= F32_BOUND,
+        "momentum drift {worst:e} exceeds {F32_BOUND:e}"
+    );
+}
