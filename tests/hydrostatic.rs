@@ -135,6 +135,21 @@ fn check_hydrostatic<T: Real, const D: usize>(text: &str, overrides: &[(&str, &s
     assert_eq!(s.leaked, 0, "fluid particles left the tank");
 }
 
+/// The shipped 3-D case made cheaper for the suite. As shipped (0.1 m cube, walls
+/// 0.1 m high, to t = 0.5 s) it has 7 548 wall particles for 4 000 fluid ones and
+/// took 230 s per precision on two loaded cores. Here: a 0.08 m square tank (16
+/// particles across, the central band still 4 dx from the walls), walls 0.07 m high
+/// (4 dx of freeboard above the 0.05 m water instead of 10 dx, which only cost wall
+/// particles no fluid sees), and t = 0.25 s, still 50 acoustic crossings of the
+/// column (c0 ≈ 10 m/s, 5 ms per crossing). Resolution (10 particles across the
+/// depth), EOS and every model choice are the shipped ones.
+const SMALL_3D: &[(&str, &str)] = &[
+    ("geometry.tank_length", "0.08"),
+    ("geometry.tank_width", "0.08"),
+    ("geometry.tank_height", "0.07"),
+    ("time.end", "0.25"),
+];
+
 macro_rules! hydrostatic_tests {
     ($($name:ident: $t:ty, $d:literal, $case:expr, $overrides:expr;)+) => {
         $(
@@ -149,6 +164,6 @@ macro_rules! hydrostatic_tests {
 hydrostatic_tests! {
     tank_2d_f64: f64, 2, HYDROSTATIC_2D, &[];
     tank_2d_f32: f32, 2, HYDROSTATIC_2D, &[];
-    tank_3d_f64: f64, 3, HYDROSTATIC_3D, &[];
-    tank_3d_f32: f32, 3, HYDROSTATIC_3D, &[];
+    tank_3d_f64: f64, 3, HYDROSTATIC_3D, SMALL_3D;
+    tank_3d_f32: f32, 3, HYDROSTATIC_3D, SMALL_3D;
 }
