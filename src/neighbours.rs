@@ -317,8 +317,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 continue;
             }
             let cell = self.linear(&c);
-            let members = &self.sorted
-                [self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize];
+            let members =
+                &self.sorted[self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize];
             for &j in members {
                 let j = j as usize;
                 if j == i || (i_is_boundary && j >= n_fluid) {

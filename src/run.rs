@@ -272,6 +272,9 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
     })
 }
 
+/// A case's solver and the scene it was built from (tank length and gate used).
+pub type BuiltCase<T, const D: usize, K, B> = (Solver<T, D, K, B>, crate::scene::Scene<T, D>);
+
 /// The case's solver, built and ready to step, with the gate position used.
 ///
 /// # Errors
@@ -279,7 +282,7 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
 pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     case: &Case,
     threads: usize,
-) -> Result<(Solver<T, D, K, B>, crate::scene::Scene<T, D>), RunError> {
+) -> Result<BuiltCase<T, D, K, B>, RunError> {
     let physics = physics_of::<T, D>(case)?;
     let mut scene = layout_of(case).build::<T, D, K, B>(&physics.eos, case.fluid.gravity);
     let viscosity = match case.viscosity {
@@ -411,7 +414,10 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         None
     };
     let mut csv = if write {
-        Some(CsvSeries::create(&out.join("timeseries.csv"), &CSV_COLUMNS)?)
+        Some(CsvSeries::create(
+            &out.join("timeseries.csv"),
+            &CSV_COLUMNS,
+        )?)
     } else {
         None
     };
@@ -481,7 +487,10 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let mut failure = None;
     while solver.time < end - 1e-12 {
         let frame_t = next_frame as f64 * interval;
-        let snap_t = snapshots.get(next_snapshot).copied().unwrap_or(f64::INFINITY);
+        let snap_t = snapshots
+            .get(next_snapshot)
+            .copied()
+            .unwrap_or(f64::INFINITY);
         let target = frame_t.min(snap_t).min(end);
         let t0 = Instant::now();
         while solver.time < target - 1e-12 {
@@ -491,7 +500,10 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             }
             if solver.steps % 50 == 0 {
                 bar.set_position((solver.time / end * 1000.0) as u64);
-                bar.set_message(format!("t = {:.4} s, dt = {:.2e} s", solver.time, solver.last_dt.0));
+                bar.set_message(format!(
+                    "t = {:.4} s, dt = {:.2e} s",
+                    solver.time, solver.last_dt.0
+                ));
             }
         }
         solver_seconds += t0.elapsed().as_secs_f64();
@@ -515,7 +527,12 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let n = solver.particles.len();
     let summary = RunSummary {
         case: case.name.clone(),
-        status: if failure.is_some() { "diverged" } else { "completed" }.into(),
+        status: if failure.is_some() {
+            "diverged"
+        } else {
+            "completed"
+        }
+        .into(),
         error: failure.as_ref().map(ToString::to_string),
         fluid_particles: solver.particles.n_fluid,
         boundary_particles: solver.particles.n_boundary(),

@@ -101,7 +101,8 @@ impl TankLayout {
 
     /// The gate's lattice column (the reservoir occupies the columns before it).
     fn gate_column(&self) -> Option<i64> {
-        self.gate.map(|g| (g.x / self.dx - 0.5).round().max(1.0) as i64)
+        self.gate
+            .map(|g| (g.x / self.dx - 0.5).round().max(1.0) as i64)
     }
 
     /// Height of the still water surface above column `i`.
@@ -214,7 +215,11 @@ impl TankLayout {
             for idx in lattice::<D>(lo, hi) {
                 let x = point(&idx, None);
                 if let Some(w) = walls.iter().position(|w| w.contains(&x)) {
-                    boundary.push((seed(x, hydrostatic(x[1].to_f64(), self.surface(idx[0]))), w as u16, walls[w].depth(&x)));
+                    boundary.push((
+                        seed(x, hydrostatic(x[1].to_f64(), self.surface(idx[0]))),
+                        w as u16,
+                        walls[w].depth(&x),
+                    ));
                 }
             }
         }

@@ -23,7 +23,9 @@ impl Parallelism {
     /// # Errors
     /// When the operating system refuses to start the threads.
     pub fn new(threads: usize) -> Result<Self, rayon::ThreadPoolBuildError> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
         Ok(Self { pool })
     }
 
@@ -51,7 +53,9 @@ pub struct TimeStepping<T> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     /// A fluid particle's state became non-physical.
-    #[error("diverged at t = {time:.6} s: particle {particle} has {quantity} = {value:e} ({limit})")]
+    #[error(
+        "diverged at t = {time:.6} s: particle {particle} has {quantity} = {value:e} ({limit})"
+    )]
     Diverged {
         /// Simulated time [s].
         time: f64,
@@ -123,7 +127,8 @@ pub struct Solver<T: Real, const D: usize, K, B> {
 }
 
 /// The paper's choice: cubic spline kernel, Morris walls.
-pub type PaperSolver<T, const D: usize> = Solver<T, D, crate::kernel::CubicSpline, crate::boundary::Morris1997>;
+pub type PaperSolver<T, const D: usize> =
+    Solver<T, D, crate::kernel::CubicSpline, crate::boundary::Morris1997>;
 /// The paper's solver in 2-D.
 pub type PaperSolver2d<T> = PaperSolver<T, 2>;
 
@@ -266,8 +271,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             (0..p.len())
                 .into_par_iter()
                 .map(|i| {
-                    let speed = if i < n_fluid { p.v[i].norm() } else { T::zero() };
-                    let acc = if i < n_fluid { p.dv[i].norm() } else { T::zero() };
+                    let speed = if i < n_fluid {
+                        p.v[i].norm()
+                    } else {
+                        T::zero()
+                    };
+                    let acc = if i < n_fluid {
+                        p.dv[i].norm()
+                    } else {
+                        T::zero()
+                    };
                     let h = if i < n_fluid { p.h[i] } else { big };
                     (h, p.c[i] + speed, acc)
                 })

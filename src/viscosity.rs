@@ -43,8 +43,7 @@ pub trait ViscosityOperator: Copy + Default + Send + Sync + 'static {
     /// Whether the operator reads the pair velocity `v_ij`.
     const NEEDS_VELOCITY: bool;
     /// Acceleration on i from j for dynamic viscosity `mu`.
-    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T)
-        -> Vector<T, D>;
+    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D>;
 }
 
 /// The paper's viscous stress tensor form (deviatoric strain rate).
@@ -57,12 +56,9 @@ impl ViscosityOperator for DeviatoricStress {
     const NEEDS_VELOCITY: bool = false;
 
     #[inline(always)]
-    fn acceleration<T: Real, const D: usize>(
-        pair: &ViscousPair<'_, T, D>,
-        mu: T,
-    ) -> Vector<T, D> {
-        let stress = pair.strain_i / (pair.rho_i * pair.rho_i)
-            + pair.strain_j / (pair.rho_j * pair.rho_j);
+    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
+        let stress =
+            pair.strain_i / (pair.rho_i * pair.rho_i) + pair.strain_j / (pair.rho_j * pair.rho_j);
         stress * pair.grad_w * (pair.m_j * mu)
     }
 }
@@ -77,10 +73,7 @@ impl ViscosityOperator for Morris1997Laplacian {
     const NEEDS_VELOCITY: bool = true;
 
     #[inline(always)]
-    fn acceleration<T: Real, const D: usize>(
-        pair: &ViscousPair<'_, T, D>,
-        mu: T,
-    ) -> Vector<T, D> {
+    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
         let eta2 = T::lit(0.01) * pair.h_ij * pair.h_ij;
         let f = pair.m_j * (mu + mu) * pair.x_ij.dot(pair.grad_w)
             / (pair.rho_i * pair.rho_j * (pair.r2 + eta2));
