@@ -100,7 +100,10 @@ mod tests {
         for y in [0.0, 0.03, 0.1, 0.14] {
             let b = eos.stiffness_at(y);
             let rho = eos.density_for_pressure(rho0 * g * (h - y), b);
-            assert!((rho - expected).abs() < 1e-9, "y = {y}: {rho} vs {expected}");
+            assert!(
+                (rho - expected).abs() < 1e-9,
+                "y = {y}: {rho} vs {expected}"
+            );
             let (p, _) = eos.pressure_and_sound_speed(rho, b);
             assert!((p - rho0 * g * (h - y)).abs() < 1e-6);
         }

@@ -74,8 +74,7 @@ impl SolverTypes for Settle {
                 let c = x[k].to_f64();
                 c > 0.25 * extent && c < 0.75 * extent
             };
-            if (y - 0.5 * depth).abs() < dx && central(0, length) && (D == 2 || central(2, width))
-            {
+            if (y - 0.5 * depth).abs() < dx && central(0, length) && (D == 2 || central(2, width)) {
                 sum_p += p.p[i].to_f64();
                 sum_expected += rho0 * g * (depth - y);
                 count += 1;
@@ -125,7 +124,11 @@ pub fn case(
         HYDROSTATIC_2D
     };
     let mut all = vec![("precision".to_owned(), format!("\"{precision}\""))];
-    all.extend(overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    all.extend(
+        overrides
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string())),
+    );
     Case::from_toml_str_with_overrides(text, &all)
 }
 
