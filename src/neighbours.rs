@@ -284,6 +284,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         self.cell_start[0] = 0;
     }
 
+    /// Appends the neighbours of particle `i` to `out`.
+    ///
+    /// Cells are numbered with axis 0 fastest, so on an open axis 0 the three cells
+    /// of a stencil row are one contiguous run of `sorted`: the loop walks
+    /// `3^(D−1)` runs instead of `3^D` cells.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     fn gather(
@@ -298,13 +303,34 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     ) {
         let home = self.cell_coords(&x[i]);
         let i_is_boundary = i >= n_fluid;
-        let half = T::lit(0.5);
-        for offset in sphlab_dimensions::stencil::<D>() {
+        let x_i = x[i];
+        let half_support = support * T::lit(0.5);
+        let h_i = h[i];
+        let wrap_x = periodic.axes[0].is_some();
+        let n0 = self.dims[0] as i64;
+        let mut visit = |first_cell: usize, last_cell: usize| {
+            let run = self.cell_start[first_cell] as usize..self.cell_start[last_cell + 1] as usize;
+            for &j in &self.sorted[run] {
+                let j = j as usize;
+                if j == i || (i_is_boundary && j >= n_fluid) {
+                    continue;
+                }
+                let x_ij = periodic.separation(&x_i, &x[j]);
+                let reach = half_support * (h_i + h[j]);
+                if x_ij.norm_squared() <= reach * reach {
+                    out.push(j as u32);
+                }
+            }
+        };
+        // Rows: the stencil over axes 1..D, each a line of three cells along axis 0.
+        for row in 0..sphlab_dimensions::stencil_len::<D>() / 3 {
             let mut c = [0usize; D];
             let mut inside = true;
-            for k in 0..D {
+            let mut code = row;
+            for k in 1..D {
                 let n_k = self.dims[k] as i64;
-                let mut ck = home[k] as i64 + offset[k];
+                let mut ck = home[k] as i64 + (code % 3) as i64 - 1;
+                code /= 3;
                 if periodic.axes[k].is_some() {
                     ck = ck.rem_euclid(n_k);
                 } else if ck < 0 || ck >= n_k {
@@ -316,21 +342,40 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             if !inside {
                 continue;
             }
-            let cell = self.linear(&c);
-            let members =
-                &self.sorted[self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize];
-            for &j in members {
-                let j = j as usize;
-                if j == i || (i_is_boundary && j >= n_fluid) {
-                    continue;
+            let cx = home[0] as i64;
+            if wrap_x {
+                for dx in -1..=1 {
+                    c[0] = (cx + dx).rem_euclid(n0) as usize;
+                    let cell = self.linear(&c);
+                    visit(cell, cell);
                 }
-                let x_ij = periodic.separation(&x[i], &x[j]);
-                let reach = support * (h[i] + h[j]) * half;
-                if x_ij.norm_squared() <= reach * reach {
-                    out.push(j as u32);
-                }
+            } else {
+                c[0] = (cx - 1).max(0) as usize;
+                let first = self.linear(&c);
+                c[0] = (cx + 1).min(n0 - 1) as usize;
+                let last = self.linear(&c);
+                visit(first, last);
             }
         }
+    }
+
+    /// The order that sorts fluid particles by cell and, after them, boundary
+    /// particles by cell: `order[k]` is the particle to put at index `k`. Valid after
+    /// [`Self::rebuild`] for the same positions.
+    pub fn cell_order(&self, n_fluid: usize, order: &mut Vec<u32>) {
+        order.clear();
+        order.extend(
+            self.sorted
+                .iter()
+                .copied()
+                .filter(|&i| (i as usize) < n_fluid),
+        );
+        order.extend(
+            self.sorted
+                .iter()
+                .copied()
+                .filter(|&i| (i as usize) >= n_fluid),
+        );
     }
 }
 

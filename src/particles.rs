@@ -124,8 +124,68 @@ impl<T: Real, const D: usize> Particles<T, D> {
         (0..self.n_fluid).fold(Vector::zeros(), |acc, i| acc + self.v[i] * self.m[i])
     }
 
+    /// Reorders every per-particle array so that index `k` holds what index
+    /// `order[k]` held. `order` must be a permutation that keeps fluid particles in
+    /// `0..n_fluid`; `done` is scratch space, reused so reordering allocates nothing.
+    pub fn permute(&mut self, order: &[u32], done: &mut Vec<bool>) {
+        debug_assert_eq!(order.len(), self.len());
+        permute_in_place(&mut self.x, order, done);
+        permute_in_place(&mut self.v, order, done);
+        permute_in_place(&mut self.rho, order, done);
+        permute_in_place(&mut self.p, order, done);
+        permute_in_place(&mut self.c, order, done);
+        permute_in_place(&mut self.h, order, done);
+        permute_in_place(&mut self.m, order, done);
+        permute_in_place(&mut self.wall, order, done);
+        permute_in_place(&mut self.depth, order, done);
+        permute_in_place(&mut self.id, order, done);
+        permute_in_place(&mut self.v_half, order, done);
+        permute_in_place(&mut self.rho_half, order, done);
+        permute_in_place(&mut self.drho, order, done);
+        permute_in_place(&mut self.dv, order, done);
+        permute_in_place(&mut self.strain, order, done);
+        permute_in_place(&mut self.leaked, order, done);
+    }
+
     /// Total fluid mass, summed in index order.
     pub fn fluid_mass(&self) -> T {
         self.m[..self.n_fluid].iter().fold(T::zero(), |a, &m| a + m)
+    }
+}
+
+/// `new[k] = old[order[k]]`, by following the permutation's cycles.
+fn permute_in_place<V: Copy>(values: &mut [V], order: &[u32], done: &mut Vec<bool>) {
+    done.clear();
+    done.resize(values.len(), false);
+    for start in 0..values.len() {
+        if done[start] {
+            continue;
+        }
+        let first = values[start];
+        let mut k = start;
+        loop {
+            done[k] = true;
+            let from = order[k] as usize;
+            if from == start {
+                values[k] = first;
+                break;
+            }
+            values[k] = values[from];
+            k = from;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::permute_in_place;
+
+    #[test]
+    fn permutes_by_cycles() {
+        let mut v = vec![10, 11, 12, 13, 14];
+        let order = [3, 0, 4, 1, 2];
+        let mut done = Vec::new();
+        permute_in_place(&mut v, &order, &mut done);
+        assert_eq!(v, vec![13, 10, 14, 11, 12]);
     }
 }

@@ -121,6 +121,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub pair_interactions: u64,
     /// The latest Δt and what set it.
     pub last_dt: (f64, StepLimit),
+    /// Particles are reordered by cell every this many steps (0: never), so that
+    /// neighbours sit close together in memory.
+    pub reorder_every: u64,
+    order: Vec<u32>,
+    done: Vec<bool>,
     dt_prev: T,
     par: Parallelism,
     policy: PhantomData<(K, B)>,
@@ -157,6 +162,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             steps: 0,
             pair_interactions: 0,
             last_dt: (0.0, StepLimit::Courant),
+            reorder_every: 25,
+            order: Vec::new(),
+            done: Vec::new(),
             dt_prev: T::zero(),
             par,
             policy: PhantomData,
@@ -319,6 +327,11 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// # Errors
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
+        if self.reorder_every > 0 && self.steps > 0 && self.steps % self.reorder_every == 0 {
+            let n_fluid = self.particles.n_fluid;
+            self.neighbours.cell_order(n_fluid, &mut self.order);
+            self.particles.permute(&self.order, &mut self.done);
+        }
         self.evaluate_rates()?;
         let (mut dt, mut limit) = self.allowed_dt();
         let remaining = t_limit - self.time;

@@ -110,7 +110,7 @@ fn hydrostatic_3d_is_small() {
     assert_eq!(case.dimension, 3);
     assert_eq!(case.particles_per_depth(), 10);
     assert_eq!(case.spacing(), 0.005);
-    assert_eq!(case.time.end, 0.5);
+    assert_eq!(case.time.end, 0.25);
 }
 
 #[test]

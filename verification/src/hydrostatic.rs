@@ -4,7 +4,9 @@
 //! The pressure is averaged over fluid particles in a band of half-width `dx`
 //! around `y = H/2`, in the middle half of the tank along x (and z in 3-D), so that
 //! neither the side walls nor single particles decide the number; it is compared with
-//! the same average of `ρ0 g (H − y_i)`, `H` the nominal depth of the case.
+//! the same average of `ρ0 g (H − y_i)`, `H` the nominal depth of the case. The band
+//! holds about two lattice rows, and no particle in it has a wall particle inside its
+//! kernel support, so the comparison measures the bulk, not the wall treatment.
 
 use serde::Serialize;
 use sphlab::boundary::BoundaryModel;
@@ -42,7 +44,9 @@ pub struct HydrostaticRow {
     pub wall_seconds: f64,
 }
 
-struct Settle;
+struct Settle {
+    threads: usize,
+}
 
 impl SolverTypes for Settle {
     type Output = HydrostaticRow;
@@ -52,7 +56,7 @@ impl SolverTypes for Settle {
         case: &Case,
     ) -> Result<HydrostaticRow, RunError> {
         let started = std::time::Instant::now();
-        let (mut solver, scene) = build_solver::<T, D, K, B>(case, case.threads)?;
+        let (mut solver, scene) = build_solver::<T, D, K, B>(case, self.threads)?;
         let end = case.time.end;
         while solver.time < end - 1e-12 {
             solver.step(end)?;
@@ -62,7 +66,8 @@ impl SolverTypes for Settle {
         let g = case.fluid.gravity;
         let rho0 = case.fluid.density;
         let length = scene.length;
-        let width = case.geometry.tank_width();
+        // The layout rounds the width to whole spacings, as it does the length.
+        let width = (case.geometry.tank_width() / dx).round() * dx;
         let p = &solver.particles;
         let (mut sum_p, mut sum_expected, mut count) = (0.0, 0.0, 0usize);
         let mut speed = 0.0;
@@ -100,12 +105,13 @@ impl SolverTypes for Settle {
     }
 }
 
-/// Settles one hydrostatic case and measures it.
+/// Settles one hydrostatic case on `threads` worker threads (0: all cores) and
+/// measures it.
 ///
 /// # Errors
 /// [`RunError`] when the case cannot be run or the run diverges.
-pub fn settle(case: &Case) -> Result<HydrostaticRow, RunError> {
-    dispatch(case, Settle)
+pub fn settle(case: &Case, threads: usize) -> Result<HydrostaticRow, RunError> {
+    dispatch(case, Settle { threads })
 }
 
 /// The project's hydrostatic case in `dimension` (2 or 3) and `precision`

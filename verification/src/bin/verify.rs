@@ -34,7 +34,7 @@ fn main() -> ExitCode {
                     eprintln!("verify: hydrostatic {dimension}-D {precision} ...");
                     let result = hydrostatic::case(dimension, precision, &[])
                         .map_err(sphlab::run::RunError::from)
-                        .and_then(|case| hydrostatic::settle(&case));
+                        .and_then(|case| hydrostatic::settle(&case, 0));
                     match result {
                         Ok(row) => rows.push(row),
                         Err(e) => {
