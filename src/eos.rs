@@ -13,18 +13,18 @@ use crate::Real;
 pub enum Stiffness<T> {
     /// `B` the same for every particle.
     Constant {
-        /// The stiffness `B` [Pa].
+        /// The stiffness `B` \[Pa\].
         b: T,
     },
     /// The paper's eq. (10): `B = scale · (H − y)`, `scale = f ρ0 g / γ`, with the
     /// depth `H − y` floored at `min_depth` so that particles at or above the initial
     /// surface keep a finite sound speed and resist compression.
     Depth {
-        /// `f ρ0 g / γ` [Pa/m].
+        /// `f ρ0 g / γ` \[Pa/m\].
         scale: T,
-        /// The reference height `H` [m] (initial column height).
+        /// The reference height `H` \[m\] (initial column height).
         surface: T,
-        /// Floor on `H − y` [m]; sphlab uses `0.05 H`.
+        /// Floor on `H − y` \[m\]; sphlab uses `0.05 H`.
         min_depth: T,
     },
 }
@@ -32,7 +32,7 @@ pub enum Stiffness<T> {
 /// The Tait equation of state with the reference density and exponent.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tait<T> {
-    /// Reference density ρ0 [kg/m³].
+    /// Reference density ρ0 \[kg/m³\].
     pub rho0: T,
     /// Exponent γ (7 for water).
     pub gamma: T,
@@ -41,7 +41,7 @@ pub struct Tait<T> {
 }
 
 impl<T: Real> Tait<T> {
-    /// Stiffness `B` [Pa] for a particle at height `y`.
+    /// Stiffness `B` \[Pa\] for a particle at height `y`.
     #[inline(always)]
     pub fn stiffness_at(&self, y: T) -> T {
         match self.stiffness {

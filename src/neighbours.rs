@@ -27,9 +27,9 @@ pub enum GridError {
     PeriodTooShort {
         /// The axis.
         axis: usize,
-        /// Its period [m].
+        /// Its period \[m\].
         length: f64,
-        /// The support radius [m].
+        /// The support radius \[m\].
         support: f64,
     },
     /// Particles spread over far more cells than particles: one has flown away.
@@ -37,7 +37,7 @@ pub enum GridError {
     Scattered {
         /// The particle farthest from the centroid.
         particle: usize,
-        /// Its position [m].
+        /// Its position \[m\].
         position: Vec<f64>,
     },
     /// A position is NaN or infinite.

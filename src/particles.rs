@@ -15,24 +15,24 @@ pub const FLUID: u16 = u16::MAX;
 pub struct Particles<T: Real, const D: usize> {
     /// Number of fluid particles; they occupy indices `0..n_fluid`.
     pub n_fluid: usize,
-    /// Position `x` at the current time level [m].
+    /// Position `x` at the current time level \[m\].
     pub x: Vec<Vector<T, D>>,
-    /// Velocity `v` at the current time level (predicted) [m/s]; for boundary
+    /// Velocity `v` at the current time level (predicted) \[m/s\]; for boundary
     /// particles the wall velocity.
     pub v: Vec<Vector<T, D>>,
-    /// Density `ρ` at the current time level (predicted) [kg/m³].
+    /// Density `ρ` at the current time level (predicted) \[kg/m³\].
     pub rho: Vec<T>,
-    /// Pressure [Pa], from the equation of state.
+    /// Pressure \[Pa\], from the equation of state.
     pub p: Vec<T>,
-    /// Sound speed [m/s], from the equation of state.
+    /// Sound speed \[m/s\], from the equation of state.
     pub c: Vec<T>,
-    /// Smoothing length `h` [m].
+    /// Smoothing length `h` \[m\].
     pub h: Vec<T>,
-    /// Mass [kg] (per unit length in 2-D).
+    /// Mass \[kg\] (per unit length in 2-D).
     pub m: Vec<T>,
     /// Wall index for boundary particles, [`FLUID`] for fluid ones.
     pub wall: Vec<u16>,
-    /// Depth of a boundary particle inside its wall [m]; 0 for fluid.
+    /// Depth of a boundary particle inside its wall \[m\]; 0 for fluid.
     pub depth: Vec<T>,
     /// Stable identifier: the particle's index at creation.
     pub id: Vec<u32>,
@@ -44,7 +44,7 @@ pub struct Particles<T: Real, const D: usize> {
     pub drho: Vec<T>,
     /// Acceleration `dv/dt` from the latest derivative evaluation.
     pub dv: Vec<Vector<T, D>>,
-    /// Deviatoric strain-rate tensor ε (eqs. 13–14, corrected) [1/s].
+    /// Deviatoric strain-rate tensor ε (eqs. 13–14, corrected) \[1/s\].
     pub strain: Vec<Tensor<T, D>>,
     /// Whether a fluid particle has ever left the tank.
     pub leaked: Vec<bool>,
@@ -53,15 +53,15 @@ pub struct Particles<T: Real, const D: usize> {
 /// A particle to add to a store: initial position, velocity, density, mass, h.
 #[derive(Clone, Copy, Debug)]
 pub struct Seed<T: Real, const D: usize> {
-    /// Position [m].
+    /// Position \[m\].
     pub x: Vector<T, D>,
-    /// Velocity [m/s].
+    /// Velocity \[m/s\].
     pub v: Vector<T, D>,
-    /// Density [kg/m³].
+    /// Density \[kg/m³\].
     pub rho: T,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub m: T,
-    /// Smoothing length [m].
+    /// Smoothing length \[m\].
     pub h: T,
 }
 

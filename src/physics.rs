@@ -31,9 +31,9 @@ pub struct ArtificialViscosity<T> {
 pub struct Physics<T: Real, const D: usize> {
     /// Equation of state.
     pub eos: Tait<T>,
-    /// Dynamic viscosity µ [Pa·s].
+    /// Dynamic viscosity µ \[Pa·s\].
     pub mu: T,
-    /// Body force per unit mass [m/s²] (gravity: `(0, −g)`).
+    /// Body force per unit mass \[m/s²\] (gravity: `(0, −g)`).
     pub body_force: Vector<T, D>,
     /// Artificial viscosity.
     pub av: ArtificialViscosity<T>,

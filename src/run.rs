@@ -101,11 +101,11 @@ pub struct RunSummary {
     pub boundary_particles: usize,
     /// Steps taken.
     pub steps: u64,
-    /// Simulated time reached [s].
+    /// Simulated time reached \[s\].
     pub end_time: f64,
-    /// Wall-clock time of the whole run [s].
+    /// Wall-clock time of the whole run \[s\].
     pub wall_seconds: f64,
-    /// Wall-clock time spent in solver steps, output excluded [s].
+    /// Wall-clock time spent in solver steps, output excluded \[s\].
     pub solver_seconds: f64,
     /// (particle, neighbour) entries evaluated over the run, counted per particle.
     pub pair_interactions: u64,
@@ -129,21 +129,21 @@ pub struct RunSummary {
     pub viscosity: String,
     /// Tait stiffness form: "depth" (eq. 10) or "constant".
     pub eos_stiffness: String,
-    /// Initial particle spacing [m].
+    /// Initial particle spacing \[m\].
     pub spacing: f64,
-    /// Smoothing length [m].
+    /// Smoothing length \[m\].
     pub smoothing_length: f64,
-    /// Tank length actually used [m] (a multiple of the spacing).
+    /// Tank length actually used \[m\] (a multiple of the spacing).
     pub tank_length: f64,
-    /// Gate position actually used [m], if there is a gate.
+    /// Gate position actually used \[m\], if there is a gate.
     pub gate_x: Option<f64>,
     /// Fluid particles that ever left the tank.
     pub leaked_particles: usize,
-    /// Final kinetic energy [J] (per metre in 2-D).
+    /// Final kinetic energy \[J\] (per metre in 2-D).
     pub kinetic_energy: f64,
-    /// Mean fluid speed at the end [m/s].
+    /// Mean fluid speed at the end \[m/s\].
     pub mean_speed: f64,
-    /// Largest x reached by the bore front [m] (dam break).
+    /// Largest x reached by the bore front \[m\] (dam break).
     pub front_x: f64,
     /// VTK frames written.
     pub frames: usize,

@@ -15,7 +15,7 @@ use crate::{Real, Vector};
 /// A value large enough to stand for an unbounded side of a wall box.
 const FAR: f64 = 1.0e6;
 
-/// A tank of water, possibly with a gate: the dimensions of the layout [m].
+/// A tank of water, possibly with a gate: the dimensions of the layout \[m\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TankLayout {
     /// Lattice spacing `dx`.
@@ -37,11 +37,11 @@ pub struct TankLayout {
 /// The dam-break gate and the water layer downstream of it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gate {
-    /// Requested gate position along x [m] (snapped to a lattice column).
+    /// Requested gate position along x \[m\] (snapped to a lattice column).
     pub x: f64,
-    /// Depth of the downstream layer [m].
+    /// Depth of the downstream layer \[m\].
     pub layer_depth: f64,
-    /// Upward speed [m/s].
+    /// Upward speed \[m/s\].
     pub speed: f64,
 }
 

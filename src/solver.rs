@@ -57,7 +57,7 @@ pub enum StepError {
         "diverged at t = {time:.6} s: particle {particle} has {quantity} = {value:e} ({limit})"
     )]
     Diverged {
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         time: f64,
         /// Particle identifier (its index at creation).
         particle: u32,
@@ -71,7 +71,7 @@ pub enum StepError {
     /// The neighbour grid could not be built.
     #[error("at t = {time:.6} s: {source}")]
     Grid {
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         time: f64,
         /// The cause.
         source: GridError,
@@ -113,7 +113,7 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub container: Option<(Vector<T, D>, Vector<T, D>)>,
     /// Neighbour grid and lists.
     pub neighbours: Neighbours<T, D>,
-    /// Simulated time [s], kept in f64 whatever `T` is.
+    /// Simulated time \[s\], kept in f64 whatever `T` is.
     pub time: f64,
     /// Steps taken.
     pub steps: u64,
@@ -443,7 +443,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             .count()
     }
 
-    /// Kinetic and potential energy of the fluid [J] (per unit length in 2-D),
+    /// Kinetic and potential energy of the fluid \[J\] (per unit length in 2-D),
     /// potential measured against the body force: `−m F·x`.
     pub fn mechanical_energy(&self) -> (f64, f64) {
         let p = &self.particles;

@@ -24,11 +24,11 @@ use crate::{Real, Vector};
 /// An axis-aligned solid box `[lo, hi]` moving with a constant velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wall<T: Real, const D: usize> {
-    /// Lower corner [m] (use a large negative value for an unbounded side).
+    /// Lower corner \[m\] (use a large negative value for an unbounded side).
     pub lo: Vector<T, D>,
-    /// Upper corner [m].
+    /// Upper corner \[m\].
     pub hi: Vector<T, D>,
-    /// Prescribed velocity [m/s].
+    /// Prescribed velocity \[m/s\].
     pub velocity: Vector<T, D>,
 }
 
@@ -98,9 +98,9 @@ impl<T: Real, const D: usize> Wall<T, D> {
 /// Parameters the boundary models read.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallParams<T> {
-    /// Lennard-Jones strength `D` [m²/s²] (eq. 22; Monaghan suggests `5 g H`).
+    /// Lennard-Jones strength `D` \[m²/s²\] (eq. 22; Monaghan suggests `5 g H`).
     pub lj_strength: T,
-    /// Lennard-Jones cut-off `r0` [m], the initial particle spacing.
+    /// Lennard-Jones cut-off `r0` \[m\], the initial particle spacing.
     pub lj_r0: T,
     /// Morris cap on `1 + d_B/d_a` (1.5 in Morris et al. 1997).
     pub beta_max: T,

@@ -26,11 +26,11 @@ pub struct HydrostaticRow {
     pub fluid_particles: usize,
     /// Steps taken.
     pub steps: u64,
-    /// Settling time [s].
+    /// Settling time \[s\].
     pub end_time: f64,
-    /// Mean pressure in the mid-depth band [Pa].
+    /// Mean pressure in the mid-depth band \[Pa\].
     pub pressure_mid: f64,
-    /// Hydrostatic pressure averaged over the same particles [Pa].
+    /// Hydrostatic pressure averaged over the same particles \[Pa\].
     pub pressure_expected: f64,
     /// `|pressure_mid / pressure_expected − 1|` in percent.
     pub pressure_error_percent: f64,
@@ -40,7 +40,7 @@ pub struct HydrostaticRow {
     pub mean_speed_percent: f64,
     /// Fluid particles that left the tank.
     pub leaked_particles: usize,
-    /// Solver wall time [s].
+    /// Solver wall time \[s\].
     pub wall_seconds: f64,
 }
 
