@@ -143,6 +143,10 @@ pub struct RunSummary {
     pub kinetic_energy: f64,
     /// Mean fluid speed at the end \[m/s\].
     pub mean_speed: f64,
+    /// The most fluid particles ever found stuck to the lifted gate (see
+    /// [`stuck_to_gate`]), checked at every output time once the gate bottom is
+    /// above the water; `None` without a gate.
+    pub gate_stuck_particles: Option<usize>,
     /// Largest x reached by the bore front \[m\] (dam break).
     pub front_x: f64,
     /// VTK frames written.
@@ -414,6 +418,34 @@ fn diagnostics<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     d
 }
 
+/// The running check for fluid carried up by the gate.
+struct GateCheck {
+    x: f64,
+    depth: f64,
+    speed: f64,
+    worst: usize,
+}
+
+/// Fluid particles stuck to a lifted gate: within `2 dx` of the gate plane and
+/// higher than the initial reservoir surface + `2 dx`. Once the gate bottom is above
+/// the water, such a particle can only have been carried up by the gate (by wall
+/// tension or by the no-slip condition pulling it along). Returns their ids.
+pub fn stuck_to_gate<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    solver: &Solver<T, D, K, B>,
+    gate_x: f64,
+    reservoir_depth: f64,
+    dx: f64,
+) -> Vec<u32> {
+    let p = &solver.particles;
+    (0..p.n_fluid)
+        .filter(|&i| {
+            let x = &p.x[i];
+            (x[0].to_f64() - gate_x).abs() <= 2.0 * dx && x[1].to_f64() > reservoir_depth + 2.0 * dx
+        })
+        .map(|i| p.id[i])
+        .collect()
+}
+
 const CSV_COLUMNS: [&str; 10] = [
     "time",
     "dt",
@@ -439,6 +471,15 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let front_height = match &case.geometry {
         crate::case::Geometry::DamBreak(d) => d.layer_depth + 1.5 * dx,
         crate::case::Geometry::Hydrostatic(_) => f64::NEG_INFINITY,
+    };
+    let mut gate_check = match (&case.geometry, scene.gate_x) {
+        (crate::case::Geometry::DamBreak(d), Some(x)) => Some(GateCheck {
+            x,
+            depth: d.reservoir_depth,
+            speed: d.gate_speed,
+            worst: 0,
+        }),
+        _ => None,
     };
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|source| OutputError::Io {
@@ -557,8 +598,19 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             next_snapshot += 1;
         }
         emit(&solver, &mut pictures, frame_due, snapshot_due)?;
+        if let Some(g) = gate_check.as_mut() {
+            if g.speed * solver.time > g.depth + 2.0 * dx {
+                g.worst = g.worst.max(stuck_to_gate(&solver, g.x, g.depth, dx).len());
+            }
+        }
     }
     bar.finish_and_clear();
+    if failure.is_some() {
+        // The state at which the run stopped, for a look in ParaView.
+        if let Some(vtk) = vtk.as_mut() {
+            vtk.write(&frame_of(&solver))?;
+        }
+    }
     let frames = vtk.as_ref().map_or(0, VtkSeries::frames_written);
 
     let d = diagnostics(&solver, front_height);
@@ -598,6 +650,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         kinetic_energy: d.kinetic,
         mean_speed: d.mean_speed,
         front_x: d.front_x,
+        gate_stuck_particles: gate_check.map(|g| g.worst),
         frames,
         pictures,
         case_resolved: case.clone(),

@@ -301,3 +301,48 @@ fn good_short_run_writes_every_output() {
     );
     assert!(has(&out, "png"), "no PNG picture");
 }
+
+/// A run that blows up (a fixed step far above the acoustic limit) must stop with
+/// exit code 1 and a message naming the time, the particle and the quantity, and
+/// keep what it wrote: the summary (status "diverged"), the series and the frames,
+/// including the state at which it stopped.
+#[test]
+fn diverging_run_stops_with_a_message_and_keeps_its_output() {
+    let dir = scratch("diverging");
+    let out = dir.join("out");
+    let result = sphlab(&[
+        "run",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break_wet_bed.toml"),
+        "--out",
+        out.to_str().expect("scratch path is UTF-8"),
+        "--quiet",
+        "--set",
+        "resolution.preset=coarse",
+        "--set",
+        "time.dt=0.002",
+        "--set",
+        "time.end=0.5",
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "stderr:\n{stderr}");
+    for word in ["diverged at t =", "particle", "density"] {
+        assert!(stderr.contains(word), "stderr lacks {word:?}:\n{stderr}");
+    }
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).expect("summary.json is kept"),
+    )
+    .expect("summary.json is JSON");
+    assert_eq!(summary["status"], "diverged");
+    assert!(summary["error"]
+        .as_str()
+        .is_some_and(|e| e.contains("particle")));
+    assert!(out.join("particles.pvd").exists());
+    assert!(out.join("timeseries.csv").exists());
+    let frames = std::fs::read_dir(out.join("frames"))
+        .expect("frames folder is kept")
+        .count();
+    assert!(
+        frames >= 2,
+        "the initial frame and the failing state are kept ({frames})"
+    );
+}

@@ -13,7 +13,7 @@
 use sphlab::boundary::{BoundaryModel, Monaghan1994, Morris1997};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
 use sphlab::kernel::CubicSpline;
-use sphlab::run::build_solver;
+use sphlab::run::{build_solver, stuck_to_gate};
 use std::time::Instant;
 
 /// When the checks are made [s]: the gate bottom is at 1.5 m/s · 0.12 s = 0.18 m.
@@ -57,16 +57,13 @@ fn check_dam_break<B: BoundaryModel>() {
     let p = &solver.particles;
     let front_height = geometry.layer_depth + 1.5 * dx;
     let mut front_x = f64::NEG_INFINITY;
-    let mut stuck = Vec::new();
     for i in 0..p.n_fluid {
         let x = p.x[i];
         if x[1] > front_height {
             front_x = front_x.max(x[0]);
         }
-        if (x[0] - gate_x).abs() <= 2.0 * dx && x[1] > geometry.reservoir_depth + 2.0 * dx {
-            stuck.push((p.id[i], x[0], x[1], p.v[i][1]));
-        }
     }
+    let stuck = stuck_to_gate(&solver, gate_x, geometry.reservoir_depth, dx);
     let leaked = solver.leaked_particles();
     println!(
         "dam break, {} walls: {} fluid + {} boundary particles, {} steps to t = {:.3} s in {:.1} s; \
@@ -88,8 +85,7 @@ fn check_dam_break<B: BoundaryModel>() {
         if stuck.is_empty() {
             String::new()
         } else {
-            let highest = stuck.iter().map(|s| s.2).fold(f64::NEG_INFINITY, f64::max);
-            format!(" (highest at y = {highest:.4} m; first few (id, x, y, v_y): {:?})", &stuck[..stuck.len().min(5)])
+            format!(" (first few ids: {:?})", &stuck[..stuck.len().min(5)])
         }
     );
 
