@@ -35,12 +35,11 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 use criterion::{measurement::WallTime, SamplingMode, Throughput};
-use sphlab::boundary::{Morris1997, WallParams};
-use sphlab::eos::{Stiffness, Tait};
+use sphlab::boundary::Morris1997;
 use sphlab::kernel::{CubicSpline, Kernel};
-use sphlab::neighbours::{Neighbours, Periodicity};
-use sphlab::particles::{Particles, Seed};
-use sphlab::physics::{self, ArtificialViscosity, Fields, Physics};
+use sphlab::neighbours::Neighbours;
+use sphlab::physics::{self, Fields, Physics};
+use sphlab::scene::PeriodicBox;
 use sphlab::solver::{Parallelism, Solver, TimeStepping};
 use sphlab::viscosity::{DeviatoricStress, Viscosity};
 use sphlab::{Real, Tensor, Vector};
@@ -65,17 +64,6 @@ type Bench<T, const D: usize> = Solver<T, D, CubicSpline, Morris1997>;
 const SIZES_2D: [usize; 2] = [100, 320];
 const SIZES_3D: [usize; 1] = [22];
 
-/// A uniform value in `[-1/2, 1/2)` from a hash (SplitMix64) of `(i, axis)`.
-fn jitter(i: usize, axis: usize) -> f64 {
-    let mut z = (i as u64)
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add((axis as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-}
-
 /// Taylor–Green vortex of wavelength `length` (2-D, or the classic 3-D one).
 fn taylor_green<const D: usize>(x: &[f64; D], length: f64) -> [f64; D] {
     let k = 2.0 * PI / length;
@@ -91,66 +79,29 @@ fn taylor_green<const D: usize>(x: &[f64; D], length: f64) -> [f64; D] {
 /// The jittered periodic lattice of `n` sites per axis, as a ready solver (pressures
 /// evaluated, neighbour lists built, rates evaluated once).
 fn lattice<T: Real, const D: usize>(n: usize) -> Bench<T, D> {
-    let length = n as f64 * DX;
-    let total = n.pow(D as u32);
-    let m = RHO0 * DX.powi(D as i32);
-    let fluid: Vec<Seed<T, D>> = (0..total)
-        .map(|i| {
-            let mut x = [0.0; D];
-            let mut rest = i;
-            for (k, xk) in x.iter_mut().enumerate() {
-                *xk = ((rest % n) as f64 + 0.5 + 0.1 * jitter(i, k)) * DX;
-                rest /= n;
-            }
-            let v = taylor_green(&x, length);
-            Seed {
-                x: Vector::from_fn(|k, _| T::lit(x[k])),
-                v: Vector::from_fn(|k, _| T::lit(v[k])),
-                rho: T::lit(RHO0),
-                m: T::lit(m),
-                h: T::lit(SMOOTHING_RATIO * DX),
-            }
-        })
-        .collect();
-    let c0 = 10.0 * U;
-    let gamma = 7.0;
-    let physics = Physics {
-        eos: Tait {
-            rho0: T::lit(RHO0),
-            gamma: T::lit(gamma),
-            stiffness: Stiffness::Constant {
-                b: T::lit(RHO0 * c0 * c0 / gamma),
-            },
-        },
-        mu: T::lit(1.0e-3),
-        body_force: Vector::zeros(),
-        av: ArtificialViscosity {
-            alpha: T::lit(1.0),
-            beta: T::lit(1.0),
-            epsilon: T::lit(0.1),
-        },
-        walls: WallParams {
-            lj_strength: T::zero(),
-            lj_r0: T::lit(DX),
-            beta_max: T::lit(1.5),
-        },
+    let layout = PeriodicBox {
+        sites: n,
+        dx: DX,
+        smoothing_ratio: SMOOTHING_RATIO,
+        density: RHO0,
+        jitter: 0.1,
     };
+    let length = layout.period();
+    let particles = layout.particles::<T, D>(|x| taylor_green(x, length));
     let stepping = TimeStepping {
         cfl: T::lit(0.25),
         fixed: None,
     };
     let par = Parallelism::new(THREADS).expect("thread pool");
     let mut solver = Bench::<T, D>::new(
-        Particles::new(&fluid, &[]),
+        particles,
         Vec::new(),
-        physics,
+        Physics::unbounded(RHO0, 10.0 * U, 1.0e-3),
         Viscosity::Tensor,
         stepping,
         par,
     );
-    solver.periodic = Periodicity {
-        axes: [Some((T::zero(), T::lit(length))); D],
-    };
+    solver.periodic = layout.periodicity();
     solver.evaluate_rates().expect("neighbour grid");
     solver
 }

@@ -41,6 +41,36 @@ pub struct Physics<T: Real, const D: usize> {
     pub walls: WallParams<T>,
 }
 
+impl<T: Real, const D: usize> Physics<T, D> {
+    /// Water-like physics without body force or walls: constant Tait stiffness
+    /// `B = ρ0 c0² / γ` (γ = 7), dynamic viscosity `mu`, the paper's artificial
+    /// viscosity (α = β = 1, ε = 0.1). For periodic boxes in tests and benchmarks.
+    pub fn unbounded(rho0: f64, c0: f64, mu: f64) -> Self {
+        let gamma = 7.0;
+        Self {
+            eos: Tait {
+                rho0: T::lit(rho0),
+                gamma: T::lit(gamma),
+                stiffness: crate::eos::Stiffness::Constant {
+                    b: T::lit(rho0 * c0 * c0 / gamma),
+                },
+            },
+            mu: T::lit(mu),
+            body_force: Vector::zeros(),
+            av: ArtificialViscosity {
+                alpha: T::one(),
+                beta: T::one(),
+                epsilon: T::lit(0.1),
+            },
+            walls: WallParams {
+                lj_strength: T::zero(),
+                lj_r0: T::zero(),
+                beta_max: T::lit(1.5),
+            },
+        }
+    }
+}
+
 /// Read-only view of the fields the passes need.
 #[derive(Clone, Copy)]
 pub struct Fields<'a, T: Real, const D: usize> {

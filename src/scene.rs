@@ -9,6 +9,7 @@
 use crate::boundary::{BoundaryModel, Wall};
 use crate::eos::Tait;
 use crate::kernel::Kernel;
+use crate::neighbours::Periodicity;
 use crate::particles::{Particles, Seed};
 use crate::{Real, Vector};
 
@@ -281,4 +282,76 @@ impl TankLayout {
             gate_wall,
         }
     }
+}
+
+/// A fully periodic box of fluid: `sites^D` particles on the lattice `(i + 1/2) dx`,
+/// period `sites · dx` on every axis, no walls. Used by the momentum tests and the
+/// benchmarks, where a bulk without boundaries is what is measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeriodicBox {
+    /// Lattice sites per axis.
+    pub sites: usize,
+    /// Lattice spacing \[m\].
+    pub dx: f64,
+    /// `h = smoothing_ratio · dx`.
+    pub smoothing_ratio: f64,
+    /// Initial density, also used for the mass `ρ dx^D` \[kg/m³\].
+    pub density: f64,
+    /// Each site is displaced by up to `± jitter · dx / 2` per axis, by a hash of
+    /// its index (deterministic, no random-number state).
+    pub jitter: f64,
+}
+
+impl PeriodicBox {
+    /// The period `sites · dx` \[m\].
+    pub fn period(&self) -> f64 {
+        self.sites as f64 * self.dx
+    }
+
+    /// The particles, with velocity `velocity(x)` at each (jittered) position.
+    pub fn particles<T: Real, const D: usize>(
+        &self,
+        velocity: impl Fn(&[f64; D]) -> [f64; D],
+    ) -> Particles<T, D> {
+        sphlab_dimensions::assert_supported::<D>();
+        let n = self.sites as i64;
+        let h = T::lit(self.smoothing_ratio * self.dx);
+        let m = T::lit(self.density * self.dx.powi(D as i32));
+        let seeds: Vec<Seed<T, D>> = lattice::<D>([0; D], [n; D])
+            .into_iter()
+            .enumerate()
+            .map(|(i, idx)| {
+                let x: [f64; D] = std::array::from_fn(|k| {
+                    site(idx[k], self.dx) + self.jitter * self.dx * hash_unit(i, k)
+                });
+                let v = velocity(&x);
+                Seed {
+                    x: Vector::from_fn(|k, _| T::lit(x[k])),
+                    v: Vector::from_fn(|k, _| T::lit(v[k])),
+                    rho: T::lit(self.density),
+                    m,
+                    h,
+                }
+            })
+            .collect();
+        Particles::new(&seeds, &[])
+    }
+
+    /// Every axis periodic on `[0, period)`.
+    pub fn periodicity<T: Real, const D: usize>(&self) -> Periodicity<T, D> {
+        Periodicity {
+            axes: [Some((T::zero(), T::lit(self.period()))); D],
+        }
+    }
+}
+
+/// A value in `[-1/2, 1/2)` from a hash (SplitMix64) of `(i, axis)`.
+pub fn hash_unit(i: usize, axis: usize) -> f64 {
+    let mut z = (i as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((axis as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
 }

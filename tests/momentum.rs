@@ -8,15 +8,13 @@
 //! - f64: 1e-12;
 //! - f32: 100 ε32 ≈ 1.2e-5 (see `F32_BOUND` for why).
 
-use sphlab::boundary::{Morris1997, WallParams};
-use sphlab::eos::{Stiffness, Tait};
+use sphlab::boundary::Morris1997;
 use sphlab::kernel::CubicSpline;
-use sphlab::neighbours::Periodicity;
-use sphlab::particles::{Particles, Seed};
-use sphlab::physics::{ArtificialViscosity, Physics};
+use sphlab::physics::Physics;
+use sphlab::scene::PeriodicBox;
 use sphlab::solver::{Parallelism, Solver, TimeStepping};
 use sphlab::viscosity::Viscosity;
-use sphlab::{Real, Vector};
+use sphlab::Real;
 use std::f64::consts::PI;
 
 /// Lattice spacing [m].
@@ -37,91 +35,42 @@ const F32_BOUND: f64 = 100.0 * f32::EPSILON as f64;
 
 /// A periodic box of `n^D` particles on the lattice `(i + 1/2) dx`, period `n dx`,
 /// with velocity `v(x) = U + A sin(2π y/L) e_x + A cos(2π x/L) e_y + B sin(2π x/L) e_x`
-/// (plus `A sin(2π x/L) e_z` in 3-D), constant-stiffness Tait EOS, tensor viscosity.
+/// (plus `A sin(2π x/L) cos(2π y/L) e_z` in 3-D), constant-stiffness Tait EOS,
+/// tensor viscosity with ν = 1e-5 m²/s: the viscous stress is a visible part of the
+/// force, and the viscous step limit (0.125 h²/ν ≈ 2 s) stays far above the acoustic one.
 fn periodic_box<T: Real, const D: usize>(n: usize) -> Solver<T, D, CubicSpline, Morris1997> {
-    let period = n as f64 * DX;
-    let k = 2.0 * PI / period;
+    let layout = PeriodicBox {
+        sites: n,
+        dx: DX,
+        smoothing_ratio: 1.3,
+        density: RHO0,
+        jitter: 0.0,
+    };
+    let k = 2.0 * PI / layout.period();
     let (drift, shear, compress) = (0.2, 0.1, 0.05);
-    let mut seeds = Vec::new();
-    let mut idx = [0usize; D];
-    loop {
-        let x: [f64; D] = std::array::from_fn(|a| (idx[a] as f64 + 0.5) * DX);
+    let particles = layout.particles::<T, D>(|x| {
         let mut v = [0.0; D];
         v[0] = drift + shear * (k * x[1]).sin() + compress * (k * x[0]).sin();
         v[1] = 0.5 * drift + shear * (k * x[0]).cos();
         if D == 3 {
             v[2] = -0.3 * drift + shear * (k * x[0]).sin() * (k * x[1]).cos();
         }
-        seeds.push(Seed {
-            x: Vector::from_fn(|a, _| T::lit(x[a])),
-            v: Vector::from_fn(|a, _| T::lit(v[a])),
-            rho: T::lit(RHO0),
-            m: T::lit(RHO0 * DX.powi(D as i32)),
-            h: T::lit(1.3 * DX),
-        });
-        // Next lattice index, lexicographically.
-        let mut a = 0;
-        loop {
-            idx[a] += 1;
-            if idx[a] < n {
-                break;
-            }
-            idx[a] = 0;
-            a += 1;
-            if a == D {
-                return build(seeds, period);
-            }
-        }
-    }
-}
-
-fn build<T: Real, const D: usize>(
-    seeds: Vec<Seed<T, D>>,
-    period: f64,
-) -> Solver<T, D, CubicSpline, Morris1997> {
-    let gamma = 7.0;
-    // `physics_of` ties the stiffness to g H and refuses g = 0, so the physics is
-    // built here: B = ρ0 c0² / γ.
-    let physics = Physics {
-        eos: Tait {
-            rho0: T::lit(RHO0),
-            gamma: T::lit(gamma),
-            stiffness: Stiffness::Constant {
-                b: T::lit(RHO0 * C0 * C0 / gamma),
-            },
-        },
-        // ν = 1e-5 m²/s: the viscous stress is a visible part of the force, and the
-        // viscous step limit (0.125 h²/ν ≈ 2 s) stays far above the acoustic one.
-        mu: T::lit(1e-2),
-        body_force: Vector::zeros(),
-        av: ArtificialViscosity {
-            alpha: T::lit(1.0),
-            beta: T::lit(1.0),
-            epsilon: T::lit(0.1),
-        },
-        walls: WallParams {
-            lj_strength: T::zero(),
-            lj_r0: T::lit(DX),
-            beta_max: T::lit(1.5),
-        },
-    };
+        v
+    });
     let stepping = TimeStepping {
         cfl: T::lit(0.25),
         fixed: None,
     };
     let par = Parallelism::new(1).expect("one worker thread starts");
-    let particles = Particles::new(&seeds, &[]);
     let mut solver = Solver::new(
         particles,
         Vec::new(),
-        physics,
+        Physics::unbounded(RHO0, C0, 1e-2),
         Viscosity::Tensor,
         stepping,
         par,
     );
-    solver.periodic = Periodicity {
-        axes: [Some((T::zero(), T::lit(period))); D],
-    };
+    solver.periodic = layout.periodicity();
     solver
 }
 

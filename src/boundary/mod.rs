@@ -119,19 +119,23 @@ pub trait BoundaryModel: Copy + Default + Send + Sync + std::fmt::Debug + 'stati
     /// kernel support spans.
     fn layers(support_layers: usize) -> usize;
 
-    /// `v_a − v_B`: the velocity of fluid particle `a` relative to boundary particle
-    /// `B` as the viscous terms see it.
+    /// `v_a − v_B`: the velocity of fluid particle `a` (at distance `d_a` from the
+    /// wall) relative to boundary particle `B` (depth `d_b` inside it) as the viscous
+    /// terms see it. Unless a model extrapolates, the wall's own velocity.
+    #[inline(always)]
     fn viscous_relative_velocity<T: Real, const D: usize>(
         v_a: &Vector<T, D>,
         v_wall: &Vector<T, D>,
-        d_a: T,
-        d_b: T,
-        params: &WallParams<T>,
-    ) -> Vector<T, D>;
+        _d_a: T,
+        _d_b: T,
+        _params: &WallParams<T>,
+    ) -> Vector<T, D> {
+        v_a - v_wall
+    }
 
     /// Whether [`Self::viscous_relative_velocity`] needs the distances (so the pair
     /// loop can skip computing them).
-    const NEEDS_WALL_DISTANCE: bool;
+    const NEEDS_WALL_DISTANCE: bool = false;
 
     /// Extra acceleration of a fluid particle from one boundary particle at `x_ij`,
     /// `r = |x_ij|` (zero unless the model has a wall force).

@@ -14,21 +14,9 @@ impl BoundaryModel for Monaghan1994 {
     const NAME: &'static str = "monaghan";
     const HAS_PARTICLES: bool = true;
     const REFLECTS: bool = false;
-    const NEEDS_WALL_DISTANCE: bool = false;
 
     fn layers(_support_layers: usize) -> usize {
         1
-    }
-
-    #[inline(always)]
-    fn viscous_relative_velocity<T: Real, const D: usize>(
-        v_a: &Vector<T, D>,
-        v_wall: &Vector<T, D>,
-        _d_a: T,
-        _d_b: T,
-        _params: &WallParams<T>,
-    ) -> Vector<T, D> {
-        v_a - v_wall
     }
 
     #[inline(always)]

@@ -1,5 +1,4 @@
-use super::{BoundaryModel, WallParams};
-use crate::{Real, Vector};
+use super::BoundaryModel;
 
 /// Elastic reflection, the crude third option of the source paper: walls carry no
 /// particles; a fluid particle that steps into a wall is mirrored back out of it and
@@ -13,20 +12,8 @@ impl BoundaryModel for Reflective {
     const NAME: &'static str = "reflective";
     const HAS_PARTICLES: bool = false;
     const REFLECTS: bool = true;
-    const NEEDS_WALL_DISTANCE: bool = false;
 
     fn layers(_support_layers: usize) -> usize {
         0
-    }
-
-    #[inline(always)]
-    fn viscous_relative_velocity<T: Real, const D: usize>(
-        v_a: &Vector<T, D>,
-        v_wall: &Vector<T, D>,
-        _d_a: T,
-        _d_b: T,
-        _params: &WallParams<T>,
-    ) -> Vector<T, D> {
-        v_a - v_wall
     }
 }
