@@ -1,5 +1,5 @@
 //! Guards the start of the coarse wet-bed dam break (SPEC §8; 35 particles across the
-//! 0.15 m reservoir) with Morris and with Monaghan walls, to t = 0.12 s, when the
+//! 0.15 m reservoir) with Morris, Monaghan and reflective walls, to t = 0.12 s, when the
 //! gate (lifted at 1.5 m/s) has cleared the reservoir surface by 0.03 m:
 //! - no step fails (no divergence) and no fluid speed reaches the sound speed c0;
 //! - no fluid particle leaves the tank;
@@ -10,7 +10,7 @@
 //!   initial reservoir depth + 2 dx. Such a particle can only have been carried up
 //!   by the gate (by wall tension, or by the no-slip extrapolation pulling it along).
 
-use sphlab::boundary::{BoundaryModel, Monaghan1994, Morris1997};
+use sphlab::boundary::{BoundaryModel, Monaghan1994, Morris1997, Reflective};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
 use sphlab::kernel::CubicSpline;
 use sphlab::run::{build_solver, stuck_to_gate};
@@ -114,4 +114,9 @@ fn coarse_dam_break_with_morris_walls() {
 #[test]
 fn coarse_dam_break_with_monaghan_walls() {
     check_dam_break::<Monaghan1994>();
+}
+
+#[test]
+fn coarse_dam_break_with_reflective_walls() {
+    check_dam_break::<Reflective>();
 }
