@@ -572,18 +572,21 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             .unwrap_or(f64::INFINITY);
         let target = frame_t.min(snap_t).min(end);
         let t0 = Instant::now();
-        while solver.time < target - 1e-12 {
-            if let Err(e) = solver.step(target) {
-                failure = Some(e);
-                break;
+        let stepped = solver.in_pool(|solver| {
+            while solver.time < target - 1e-12 {
+                solver.step(target)?;
+                if solver.steps % 50 == 0 {
+                    bar.set_position((solver.time / end * 1000.0) as u64);
+                    bar.set_message(format!(
+                        "t = {:.4} s, dt = {:.2e} s",
+                        solver.time, solver.last_dt.0
+                    ));
+                }
             }
-            if solver.steps % 50 == 0 {
-                bar.set_position((solver.time / end * 1000.0) as u64);
-                bar.set_message(format!(
-                    "t = {:.4} s, dt = {:.2e} s",
-                    solver.time, solver.last_dt.0
-                ));
-            }
+            Ok(())
+        });
+        if let Err(e) = stepped {
+            failure = Some(e);
         }
         solver_seconds += t0.elapsed().as_secs_f64();
         if failure.is_some() {

@@ -127,7 +127,7 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     order: Vec<u32>,
     done: Vec<bool>,
     dt_prev: T,
-    par: Parallelism,
+    par: std::sync::Arc<Parallelism>,
     policy: PhantomData<(K, B)>,
 }
 
@@ -166,7 +166,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             order: Vec::new(),
             done: Vec::new(),
             dt_prev: T::zero(),
-            par,
+            par: std::sync::Arc::new(par),
             policy: PhantomData,
         };
         s.update_pressure();
@@ -176,6 +176,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// Number of worker threads.
     pub fn threads(&self) -> usize {
         self.par.threads()
+    }
+
+    /// Runs `f` with this solver on one of its own worker threads. Every pass then
+    /// schedules its work from inside the pool; called from outside, each pass would
+    /// queue a job through rayon's global injector, which allocates a block every
+    /// few dozen jobs. A run loop inside `in_pool` makes steady-state steps
+    /// allocation-free.
+    pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+        let par = std::sync::Arc::clone(&self.par);
+        par.install(|| f(self))
     }
 
     fn update_pressure(&mut self) {
