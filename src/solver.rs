@@ -90,8 +90,6 @@ pub enum StepLimit {
     Force,
     /// A fixed step.
     Fixed,
-    /// Cut short to land on an output time.
-    Event,
 }
 
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
@@ -119,7 +117,8 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub steps: u64,
     /// (particle, neighbour) entries evaluated so far, counted once per step.
     pub pair_interactions: u64,
-    /// The latest Δt and what set it.
+    /// The Δt the latest state allowed and the limit that set it. The step actually
+    /// taken may have been shorter, to land exactly on `t_limit`.
     pub last_dt: (f64, StepLimit),
     /// Particles are reordered by cell every this many steps (0: never), so that
     /// neighbours sit close together in memory.
@@ -343,16 +342,17 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             self.particles.permute(&self.order, &mut self.done);
         }
         self.evaluate_rates()?;
-        let (mut dt, mut limit) = self.allowed_dt();
+        let (allowed, limit) = self.allowed_dt();
+        self.last_dt = (allowed.to_f64(), limit);
         let remaining = t_limit - self.time;
-        if remaining > 0.0 && dt.to_f64() >= remaining {
-            dt = T::lit(remaining);
-            limit = StepLimit::Event;
-        }
+        let dt = if remaining > 0.0 && allowed.to_f64() >= remaining {
+            T::lit(remaining)
+        } else {
+            allowed
+        };
         self.advance(dt);
         self.time += dt.to_f64();
         self.steps += 1;
-        self.last_dt = (dt.to_f64(), limit);
         self.update_pressure();
         self.check()
     }
