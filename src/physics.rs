@@ -102,11 +102,40 @@ pub struct Fields<'a, T: Real, const D: usize> {
     pub periodic: &'a Periodicity<T, D>,
 }
 
-/// Smallest separation treated as distinct: coincident particles exert no force
-/// (the kernel gradient vanishes at r = 0).
+/// The geometry of one (i, j) pair, shared by every pass.
+struct Pair<T: Real, const D: usize> {
+    x_ij: Vector<T, D>,
+    r2: T,
+    r: T,
+    h_ij: T,
+    grad: Vector<T, D>,
+}
+
+/// `x_ij` (minimum image), `r`, `h_ij = (h_i + h_j)/2` and `∇_i W_ij` for particle `i`
+/// at `x_i` with smoothing length `h_i` and its neighbour `j`; `None` for coincident
+/// particles, which exert no force (the kernel gradient vanishes at r = 0).
 #[inline(always)]
-fn tiny<T: Real>(h: T) -> T {
-    h * T::lit(1e-9)
+fn pair<T: Real, const D: usize, K: Kernel>(
+    f: &Fields<'_, T, D>,
+    x_i: &Vector<T, D>,
+    h_i: T,
+    j: usize,
+) -> Option<Pair<T, D>> {
+    let x_ij = f.periodic.separation(x_i, &f.x[j]);
+    let r2 = x_ij.norm_squared();
+    let r = r2.sqrt();
+    let h_ij = (h_i + f.h[j]) * T::lit(0.5);
+    if r <= h_ij * T::lit(1e-9) {
+        return None;
+    }
+    let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+    Some(Pair {
+        x_ij,
+        r2,
+        r,
+        h_ij,
+        grad,
+    })
 }
 
 /// Pass A: density rate (eq. 12) for every particle and, when `V` needs it, the
@@ -151,7 +180,6 @@ where
     B: BoundaryModel,
     V: ViscosityOperator,
 {
-    let half = T::lit(0.5);
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
@@ -160,13 +188,9 @@ where
     let mut grad_v = Tensor::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
-        let x_ij = f.periodic.separation(&x_i, &f.x[j]);
-        let r = x_ij.norm();
-        let h_ij = (h_i + f.h[j]) * half;
-        if r <= tiny(h_ij) {
+        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, j) else {
             continue;
-        }
-        let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+        };
         let v_ij = v_i - f.v[j];
         drho += f.m[j] * v_ij.dot(&grad);
         if V::NEEDS_STRAIN {
@@ -267,14 +291,16 @@ where
     let mut acc = Vector::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
-        let x_ij = f.periodic.separation(&x_i, &f.x[j]);
-        let r2 = x_ij.norm_squared();
-        let r = r2.sqrt();
-        let h_ij = (h_i + f.h[j]) * half;
-        if r <= tiny(h_ij) {
+        let Some(Pair {
+            x_ij,
+            r2,
+            r,
+            h_ij,
+            grad,
+        }) = pair::<T, D, K>(f, &x_i, h_i, j)
+        else {
             continue;
-        }
-        let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+        };
         let rho_j = f.rho[j];
         let v_ij = v_i - f.v[j];
         let vr = v_ij.dot(&x_ij);
