@@ -247,29 +247,23 @@ fn step_case<T: Real, const D: usize>(group: &mut BenchmarkGroup<'_, WallTime>, 
     });
 }
 
-fn neighbours(c: &mut Criterion) {
-    let par = Parallelism::new(THREADS).expect("thread pool");
-    let mut group = c.benchmark_group("neighbours");
-    configure(&mut group);
-    every_case!(neighbours_case, &mut group, &par);
-    group.finish();
+/// A criterion group `$name` that runs `$case` for every precision, dimension and
+/// size on one shared 2-thread pool.
+macro_rules! pass_group {
+    ($name:ident, $case:ident) => {
+        fn $name(c: &mut Criterion) {
+            let par = Parallelism::new(THREADS).expect("thread pool");
+            let mut group = c.benchmark_group(stringify!($name));
+            configure(&mut group);
+            every_case!($case, &mut group, &par);
+            group.finish();
+        }
+    };
 }
 
-fn density(c: &mut Criterion) {
-    let par = Parallelism::new(THREADS).expect("thread pool");
-    let mut group = c.benchmark_group("density");
-    configure(&mut group);
-    every_case!(density_case, &mut group, &par);
-    group.finish();
-}
-
-fn forces(c: &mut Criterion) {
-    let par = Parallelism::new(THREADS).expect("thread pool");
-    let mut group = c.benchmark_group("forces");
-    configure(&mut group);
-    every_case!(forces_case, &mut group, &par);
-    group.finish();
-}
+pass_group!(neighbours, neighbours_case);
+pass_group!(density, density_case);
+pass_group!(forces, forces_case);
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
