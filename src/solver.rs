@@ -336,7 +336,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// # Errors
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
-        if self.reorder_every > 0 && self.steps > 0 && self.steps % self.reorder_every == 0 {
+        if self.reorder_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.reorder_every)
+        {
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
             self.particles.permute(&self.order, &mut self.done);
