@@ -38,7 +38,7 @@ use criterion::{measurement::WallTime, SamplingMode, Throughput};
 use sphlab::boundary::Morris1997;
 use sphlab::kernel::{CubicSpline, Kernel};
 use sphlab::neighbours::Neighbours;
-use sphlab::physics::{self, Fields, Physics};
+use sphlab::physics::{self, Physics};
 use sphlab::scene::PeriodicBox;
 use sphlab::solver::{Parallelism, Solver, TimeStepping};
 use sphlab::viscosity::{DeviatoricStress, Viscosity};
@@ -106,26 +106,6 @@ fn lattice<T: Real, const D: usize>(n: usize) -> Bench<T, D> {
     solver
 }
 
-/// The read-only view the passes take, built as `Solver::rates` builds it.
-fn fields<T: Real, const D: usize>(s: &Bench<T, D>) -> Fields<'_, T, D> {
-    let p = &s.particles;
-    Fields {
-        n_fluid: p.n_fluid,
-        x: &p.x,
-        v: &p.v,
-        rho: &p.rho,
-        p: &p.p,
-        c: &p.c,
-        h: &p.h,
-        m: &p.m,
-        wall: &p.wall,
-        depth: &p.depth,
-        strain: &p.strain,
-        walls: &s.walls,
-        periodic: &s.periodic,
-    }
-}
-
 fn id<T: Real, const D: usize>(n: usize) -> BenchmarkId {
     BenchmarkId::new(format!("{}-{D}d", T::NAME), n.pow(D as u32))
 }
@@ -180,7 +160,7 @@ fn density_case<T: Real, const D: usize>(
     par: &Parallelism,
 ) {
     let s = lattice::<T, D>(n);
-    let f = fields(&s);
+    let f = s.fields();
     let lists = &s.neighbours.chunks;
     let mut drho = vec![T::zero(); s.particles.len()];
     let mut strain = vec![Tensor::<T, D>::zeros(); s.particles.len()];
@@ -208,7 +188,7 @@ fn forces_case<T: Real, const D: usize>(
 ) {
     // `lattice` has evaluated the rates once, so the strain rates pass B reads are set.
     let s = lattice::<T, D>(n);
-    let f = fields(&s);
+    let f = s.fields();
     let lists = &s.neighbours.chunks;
     let mut dv = vec![Vector::<T, D>::zeros(); s.particles.len()];
     group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));

@@ -54,11 +54,6 @@ impl<T: Real> Tait<T> {
         }
     }
 
-    /// The largest stiffness found at or above height `y_min`: bounds the sound speed.
-    pub fn max_stiffness(&self, y_min: T) -> T {
-        self.stiffness_at(y_min)
-    }
-
     /// Pressure `p(ρ)` and sound speed `c(ρ)` for stiffness `b`.
     #[inline(always)]
     pub fn pressure_and_sound_speed(&self, rho: T, b: T) -> (T, T) {

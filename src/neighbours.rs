@@ -322,15 +322,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 }
             }
         };
-        // Rows: the stencil over axes 1..D, each a line of three cells along axis 0.
-        for row in 0..sphlab_dimensions::stencil_len::<D>() / 3 {
+        // Rows: the stencil offsets with no step along axis 0, each standing for the
+        // line of three cells along axis 0 through it.
+        for offset in sphlab_dimensions::stencil::<D>().filter(|o| o[0] == 0) {
             let mut c = [0usize; D];
             let mut inside = true;
-            let mut code = row;
             for k in 1..D {
                 let n_k = self.dims[k] as i64;
-                let mut ck = home[k] as i64 + (code % 3) as i64 - 1;
-                code /= 3;
+                let mut ck = home[k] as i64 + offset[k];
                 if periodic.axes[k].is_some() {
                     ck = ck.rem_euclid(n_k);
                 } else if ck < 0 || ck >= n_k {

@@ -119,11 +119,6 @@ impl<T: Real, const D: usize> Particles<T, D> {
         i < self.n_fluid
     }
 
-    /// Total momentum of the fluid, summed in index order (reproducible).
-    pub fn fluid_momentum(&self) -> Vector<T, D> {
-        (0..self.n_fluid).fold(Vector::zeros(), |acc, i| acc + self.v[i] * self.m[i])
-    }
-
     /// Reorders every per-particle array so that index `k` holds what index
     /// `order[k]` held. `order` must be a permutation that keeps fluid particles in
     /// `0..n_fluid`; `done` is scratch space, reused so reordering allocates nothing.
@@ -145,11 +140,6 @@ impl<T: Real, const D: usize> Particles<T, D> {
         permute_in_place(&mut self.dv, order, done);
         permute_in_place(&mut self.strain, order, done);
         permute_in_place(&mut self.leaked, order, done);
-    }
-
-    /// Total fluid mass, summed in index order.
-    pub fn fluid_mass(&self) -> T {
-        self.m[..self.n_fluid].iter().fold(T::zero(), |a, &m| a + m)
     }
 }
 

@@ -16,7 +16,7 @@ use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// How a run is carried out (as opposed to what is simulated, which is the case).
@@ -681,9 +681,4 @@ fn progress_bar(enabled: bool, end: f64) -> ProgressBar {
     .unwrap_or_else(|_| ProgressStyle::default_bar());
     bar.set_style(style);
     bar
-}
-
-/// Where a path is relative to the output folder, for messages.
-pub fn display_path(p: &Path) -> String {
-    p.display().to_string()
 }

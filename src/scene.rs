@@ -128,7 +128,7 @@ impl TankLayout {
         let width = nz as f64 * dx;
         let gate_col = self.gate_column();
         let h = T::lit(self.smoothing_ratio * dx);
-        let volume = dx.powi(D as i32);
+        let volume = sphlab_dimensions::volume_of_spacing::<D>(dx);
         let rho0 = eos.rho0.to_f64();
         let hydrostatic = |y: f64, surface: f64| -> T {
             let b = eos.stiffness_at(T::lit(y));
@@ -316,7 +316,7 @@ impl PeriodicBox {
         sphlab_dimensions::assert_supported::<D>();
         let n = self.sites as i64;
         let h = T::lit(self.smoothing_ratio * self.dx);
-        let m = T::lit(self.density * self.dx.powi(D as i32));
+        let m = T::lit(self.density * sphlab_dimensions::volume_of_spacing::<D>(self.dx));
         let seeds: Vec<Seed<T, D>> = lattice::<D>([0; D], [n; D])
             .into_iter()
             .enumerate()

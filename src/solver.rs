@@ -234,46 +234,50 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         Ok(())
     }
 
+    /// The read-only view of the state that the pair passes take.
+    pub fn fields(&self) -> Fields<'_, T, D> {
+        let p = &self.particles;
+        Fields {
+            n_fluid: p.n_fluid,
+            x: &p.x,
+            v: &p.v,
+            rho: &p.rho,
+            p: &p.p,
+            c: &p.c,
+            h: &p.h,
+            m: &p.m,
+            wall: &p.wall,
+            depth: &p.depth,
+            strain: &p.strain,
+            walls: &self.walls,
+            periodic: &self.periodic,
+        }
+    }
+
     fn rates<V: crate::viscosity::ViscosityOperator>(&mut self) {
-        let Self {
-            particles: p,
-            neighbours,
-            walls,
-            periodic,
-            physics,
-            par,
-            ..
-        } = self;
-        let lists = &neighbours.chunks;
-        par.install(|| {
-            let fields = Fields {
-                n_fluid: p.n_fluid,
-                x: &p.x,
-                v: &p.v,
-                rho: &p.rho,
-                p: &p.p,
-                c: &p.c,
-                h: &p.h,
-                m: &p.m,
-                wall: &p.wall,
-                depth: &p.depth,
-                strain: &[],
-                walls,
-                periodic,
-            };
+        // Each pass's outputs are moved out of the store (only the vector headers
+        // move) while the pass reads the rest through `fields()`. Pass A computes the
+        // strain rates and reads none, so it may see them moved out.
+        let mut drho = std::mem::take(&mut self.particles.drho);
+        let mut strain = std::mem::take(&mut self.particles.strain);
+        let lists = &self.neighbours.chunks;
+        self.par.install(|| {
             physics::continuity_and_strain::<T, D, K, B, V>(
-                &fields,
-                physics,
+                &self.fields(),
+                &self.physics,
                 lists,
-                &mut p.drho,
-                &mut p.strain,
+                &mut drho,
+                &mut strain,
             );
-            let fields = Fields {
-                strain: &p.strain,
-                ..fields
-            };
-            physics::momentum::<T, D, K, B, V>(&fields, physics, lists, &mut p.dv);
         });
+        self.particles.drho = drho;
+        self.particles.strain = strain;
+        let mut dv = std::mem::take(&mut self.particles.dv);
+        let lists = &self.neighbours.chunks;
+        self.par.install(|| {
+            physics::momentum::<T, D, K, B, V>(&self.fields(), &self.physics, lists, &mut dv);
+        });
+        self.particles.dv = dv;
     }
 
     /// The time step allowed by the current state, and the limit that set it.
