@@ -10,7 +10,7 @@ use crate::eos::{Stiffness, Tait};
 use crate::kernel::{CubicSpline, Kernel, QuinticSpline, WendlandC2};
 use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, VtkSeries};
 use crate::physics::{ArtificialViscosity, Physics};
-use crate::scene::{Gate, TankLayout};
+use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
 use crate::solver::{Parallelism, Solver, StepError, TimeStepping};
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
@@ -255,8 +255,40 @@ pub fn layout_of(case: &Case) -> TankLayout {
                 layer_depth: d.layer_depth,
                 speed: d.gate_speed,
             }),
-            Geometry::Hydrostatic(_) => None,
+            _ => None,
         },
+    }
+}
+
+/// A film's or channel's layout; `None` for a tank. The square is repeated along
+/// the periodic axes as often as the largest kernel support (`surface_h_factor`
+/// times the smoothing length, for enlarged surface particles) needs.
+pub fn channel_layout_of<K: Kernel>(case: &Case, surface_h_factor: f64) -> Option<ChannelLayout> {
+    use crate::case::Geometry;
+    let top = match &case.geometry {
+        Geometry::Film(_) => ChannelTop::FreeSurface,
+        Geometry::Channel(c) => ChannelTop::Wall { speed: c.lid_speed },
+        Geometry::DamBreak(_) | Geometry::Hydrostatic(_) => return None,
+    };
+    let sites = case.particles_per_depth() as usize;
+    let ratio = case.resolution.smoothing_ratio;
+    Some(ChannelLayout {
+        sites,
+        width: case.reference_depth(),
+        smoothing_ratio: ratio,
+        repeats: ChannelLayout::repeats_for(sites, K::SUPPORT * ratio * surface_h_factor),
+        top,
+    })
+}
+
+/// The case's particles and walls.
+pub fn scene_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    case: &Case,
+    eos: &Tait<T>,
+) -> crate::scene::Scene<T, D> {
+    match channel_layout_of::<K>(case, 1.0) {
+        Some(layout) => layout.build::<T, D, K, B>(eos),
+        None => layout_of(case).build::<T, D, K, B>(eos, case.fluid.gravity),
     }
 }
 
@@ -266,11 +298,12 @@ pub fn layout_of(case: &Case) -> TankLayout {
 /// [`CaseError::Invalid`] for `fluid.gravity = 0`: the Tait stiffness is set from `g H`.
 pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>, CaseError> {
     let g = case.fluid.gravity;
-    if g <= 0.0 {
+    if g <= 0.0 && case.eos.sound_speed.is_none() {
         return Err(CaseError::Invalid {
             key: "fluid.gravity".into(),
             message: format!(
-                "must be > 0 (got {g}): the Tait stiffness B = f rho0 g H / gamma is set from it"
+                "must be > 0 (got {g}): the Tait stiffness B = f rho0 g H / gamma is set from \
+                 it (or give eos.sound_speed)"
             ),
         });
     }
@@ -278,17 +311,21 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
     let gamma = case.eos.gamma;
     let depth = case.reference_depth();
     let f = case.eos.stiffness_factor;
-    let stiffness = match case.eos.stiffness {
-        crate::case::Stiffness::Depth => Stiffness::Depth {
+    let stiffness = match (case.eos.sound_speed, case.eos.stiffness) {
+        (Some(c0), _) => Stiffness::Constant {
+            b: T::lit(rho0 * c0 * c0 / gamma),
+        },
+        (None, crate::case::Stiffness::Depth) => Stiffness::Depth {
             scale: T::lit(f * rho0 * g / gamma),
             surface: T::lit(depth),
             min_depth: T::lit(0.05 * depth),
         },
-        crate::case::Stiffness::Constant => Stiffness::Constant {
+        (None, crate::case::Stiffness::Constant) => Stiffness::Constant {
             b: T::lit(f * rho0 * g * depth / gamma),
         },
     };
     let mut body_force = Vector::<T, D>::zeros();
+    body_force[0] = T::lit(case.geometry.body_force_x());
     body_force[1] = T::lit(-g);
     Ok(Physics {
         eos: Tait {
@@ -307,7 +344,11 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
             epsilon: T::lit(case.artificial_viscosity.epsilon),
         },
         walls: WallParams {
-            lj_strength: T::lit(case.walls.lj_factor * g * depth),
+            lj_strength: T::lit(
+                case.walls
+                    .lj_strength
+                    .unwrap_or(case.walls.lj_factor * g * depth),
+            ),
             lj_r0: T::lit(case.spacing()),
             beta_max: T::lit(case.walls.beta_max),
         },
@@ -326,7 +367,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     threads: usize,
 ) -> Result<BuiltCase<T, D, K, B>, RunError> {
     let physics = physics_of::<T, D>(case)?;
-    let mut scene = layout_of(case).build::<T, D, K, B>(&physics.eos, case.fluid.gravity);
+    let mut scene = scene_of::<T, D, K, B>(case, &physics.eos);
     let viscosity = match case.viscosity {
         ViscosityName::Tensor => Viscosity::Tensor,
         ViscosityName::Laplacian => Viscosity::Laplacian,
@@ -344,6 +385,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let walls = scene.walls.clone();
     let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
     solver.container = Some(scene.container);
+    solver.periodic = scene.periodic;
     Ok((solver, scene))
 }
 
@@ -470,7 +512,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     // The bore front: the farthest fluid above the still downstream layer.
     let front_height = match &case.geometry {
         crate::case::Geometry::DamBreak(d) => d.layer_depth + 1.5 * dx,
-        crate::case::Geometry::Hydrostatic(_) => f64::NEG_INFINITY,
+        _ => f64::NEG_INFINITY,
     };
     let mut gate_check = match (&case.geometry, scene.gate_x) {
         (crate::case::Geometry::DamBreak(d), Some(x)) => Some(GateCheck {
@@ -507,7 +549,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         [-4.0 * dx, scene.length + 4.0 * dx],
         [-4.0 * dx, case.geometry.tank_height()],
     );
-    let max_speed_scale = (2.0 * case.fluid.gravity * case.reference_depth()).sqrt();
+    let max_speed_scale = case.speed_scale();
     let mut pictures = Vec::new();
 
     let end = case.time.end;

@@ -1,4 +1,5 @@
-//! Initial particle layouts: the wet-bed dam break and the hydrostatic tank.
+//! Initial particle layouts: the wet-bed dam break, the hydrostatic tank, and the
+//! periodic shear flows (film down an inclined plane, Poiseuille, Couette).
 //!
 //! Everything sits on one lattice of spacing `dx` with sites at `(i + 1/2) dx`, so
 //! fluid, walls and gate line up. Axis 1 (y) is vertical in 2-D and 3-D; in 3-D the
@@ -60,6 +61,8 @@ pub struct Scene<T: Real, const D: usize> {
     pub gate_x: Option<f64>,
     /// Index of the gate in `walls`.
     pub gate_wall: Option<usize>,
+    /// Periodic axes of the layout (none for a tank).
+    pub periodic: Periodicity<T, D>,
 }
 
 /// Sites `(i + 1/2) dx` for `i` in `range`.
@@ -280,6 +283,154 @@ impl TankLayout {
             length,
             gate_x,
             gate_wall,
+            periodic: Periodicity::default(),
+        }
+    }
+}
+
+/// What bounds a [`ChannelLayout`] at `y = width`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ChannelTop {
+    /// A free surface: the film down an inclined plane (SPEC §7).
+    FreeSurface,
+    /// A no-slip wall sliding along x at this speed \[m/s\] (0: plane Poiseuille
+    /// flow; > 0 with no body force: Couette flow).
+    Wall {
+        /// Wall speed along +x \[m/s\].
+        speed: f64,
+    },
+}
+
+/// A periodic shear-flow cell: `sites` columns by `sites` rows of fluid (times
+/// `sites` along z in 3-D) filling `[0, width]²`, on the lattice `(i + 1/2) dx` with
+/// `dx = width / sites`; a no-slip wall at `y = 0`, [`ChannelTop`] at `y = width`;
+/// periodic along x (and z) with period `repeats · width`. The fluid starts at rest with
+/// density ρ0: there is no gravity across the layer, only the driving body force
+/// along x, so the pressure is uniform.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChannelLayout {
+    /// Fluid particles across the layer (and along each periodic axis).
+    pub sites: usize,
+    /// Layer thickness `L` \[m\].
+    pub width: f64,
+    /// Copies of the `L × L` square along each periodic axis. The flow does not
+    /// depend on x, so copies change nothing but let the period exceed three
+    /// kernel supports, which the cell grid needs for exact minimum images (see
+    /// [`ChannelLayout::repeats_for`]).
+    pub repeats: usize,
+    /// `h = smoothing_ratio · dx`.
+    pub smoothing_ratio: f64,
+    /// What bounds the layer at `y = width`.
+    pub top: ChannelTop,
+}
+
+impl ChannelLayout {
+    /// Lattice spacing `width / sites` \[m\].
+    pub fn spacing(&self) -> f64 {
+        self.width / self.sites as f64
+    }
+
+    /// The fewest copies of the square along a periodic axis that make the period
+    /// at least three times the largest kernel support, `support · h_max`, for
+    /// `sites` particles across.
+    pub fn repeats_for(sites: usize, largest_support_in_dx: f64) -> usize {
+        ((3.0 * largest_support_in_dx) / sites as f64)
+            .ceil()
+            .max(1.0) as usize
+    }
+
+    /// The period along x (and z) \[m\].
+    pub fn period(&self) -> f64 {
+        self.width * self.repeats.max(1) as f64
+    }
+
+    /// Builds the particles and walls for boundary model `B` and kernel `K`.
+    pub fn build<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+        &self,
+        eos: &Tait<T>,
+    ) -> Scene<T, D> {
+        sphlab_dimensions::assert_supported::<D>();
+        let dx = self.spacing();
+        let n = self.sites as i64;
+        let columns = n * self.repeats.max(1) as i64;
+        let mut extent = [columns; D];
+        extent[1] = n;
+        let h = T::lit(self.smoothing_ratio * dx);
+        let rho0 = eos.rho0;
+        let m = rho0 * T::lit(sphlab_dimensions::volume_of_spacing::<D>(dx));
+        let seed = |idx: &[i64; D], v: Vector<T, D>| Seed {
+            x: Vector::from_fn(|k, _| T::lit(site(idx[k], dx))),
+            v,
+            rho: rho0,
+            m,
+            h,
+        };
+        let fluid: Vec<Seed<T, D>> = lattice::<D>([0; D], extent)
+            .iter()
+            .map(|idx| seed(idx, Vector::zeros()))
+            .collect();
+
+        let far = T::lit(FAR);
+        let mut floor = Wall {
+            lo: Vector::from_element(-far),
+            hi: Vector::from_element(far),
+            velocity: Vector::zeros(),
+        };
+        floor.hi[1] = T::zero();
+        let mut walls = vec![floor];
+        if let ChannelTop::Wall { speed } = self.top {
+            let mut lid = floor;
+            lid.lo[1] = T::lit(self.width);
+            lid.hi[1] = far;
+            lid.velocity[0] = T::lit(speed);
+            walls.push(lid);
+        }
+
+        let support_layers = (K::SUPPORT * self.smoothing_ratio).ceil() as usize;
+        let layers = B::layers(support_layers) as i64;
+        let mut boundary = Vec::new();
+        if B::HAS_PARTICLES && layers > 0 {
+            for (w, wall) in walls.iter().enumerate() {
+                let (lo_row, hi_row) = if w == 0 {
+                    (-layers, 0)
+                } else {
+                    (n, n + layers)
+                };
+                let mut lo = [0i64; D];
+                let mut hi = extent;
+                lo[1] = lo_row;
+                hi[1] = hi_row;
+                for idx in lattice::<D>(lo, hi) {
+                    let s = seed(&idx, wall.velocity);
+                    let depth = wall.depth(&s.x);
+                    boundary.push((s, w as u16, depth));
+                }
+            }
+        }
+
+        let period = Some((T::zero(), T::lit(self.period())));
+        let mut periodic = Periodicity::default();
+        periodic.axes[0] = period;
+        if D == 3 {
+            periodic.axes[2] = period;
+        }
+        // Fluid that crosses the floor (or the lid) has leaked; the free surface
+        // may rise a little, so the box stops two widths above it.
+        let mut c_lo = Vector::from_element(-far);
+        let mut c_hi = Vector::from_element(far);
+        c_lo[1] = T::zero();
+        c_hi[1] = T::lit(match self.top {
+            ChannelTop::FreeSurface => 2.0 * self.width,
+            ChannelTop::Wall { .. } => self.width,
+        });
+        Scene {
+            particles: Particles::new(&fluid, &boundary),
+            walls,
+            container: (c_lo, c_hi),
+            length: self.period(),
+            gate_x: None,
+            gate_wall: None,
+            periodic,
         }
     }
 }

@@ -399,7 +399,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         periodic.wrap(x);
                         *v = *vh + dv[i] * predict;
                     } else {
+                        // Walls move rigidly; one sliding along a periodic axis (the
+                        // Couette lid) wraps like the fluid.
                         *x += *v * dt;
+                        periodic.wrap(x);
                     }
                 });
             let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);

@@ -31,6 +31,8 @@ use std::path::{Path, PathBuf};
 pub const DAM_BREAK_WET_BED: &str = include_str!("../../cases/dam_break_wet_bed.toml");
 /// Water at rest in a 2-D tank: the hydrostatic check.
 pub const HYDROSTATIC_2D: &str = include_str!("../../cases/hydrostatic_2d.toml");
+/// Film flow down an inclined plane: the convergence test of SPEC §7.
+pub const FILM_INCLINED_PLANE: &str = include_str!("../../cases/film_inclined_plane.toml");
 /// Water at rest in a small 3-D tank, coarse enough for the test suite.
 pub const HYDROSTATIC_3D: &str = include_str!("../../cases/hydrostatic_3d.toml");
 
@@ -204,6 +206,12 @@ names! {
         DamBreak => "dam_break",
         /// Water at rest in a closed tank.
         Hydrostatic => "hydrostatic",
+        /// A film flowing down an inclined plane: wall below, free surface above,
+        /// periodic along the slope (SPEC §7).
+        Film => "film",
+        /// A periodic channel between two no-slip walls: plane Poiseuille flow
+        /// (body force) or Couette flow (sliding lid).
+        Channel => "channel",
     }
 }
 
@@ -283,6 +291,37 @@ pub enum Geometry {
     DamBreak(DamBreak),
     /// Water at rest in a closed tank.
     Hydrostatic(Hydrostatic),
+    /// A film down an inclined plane.
+    Film(Film),
+    /// A periodic channel between two walls.
+    Channel(Channel),
+}
+
+/// Film flow down an inclined plane, rotated so the plane is the floor (SPEC §7):
+/// an L × L square of fluid on a no-slip wall at y = 0, free surface at y = L,
+/// periodic along x, driven by the slope's body force along x. No gravity acts
+/// across the film (`fluid.gravity` must be 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Film {
+    /// Film thickness L, also the side of the square, m: the reference depth.
+    pub side: f64,
+    /// Driving acceleration along x, `g sin α`, m/s².
+    pub body_force: f64,
+}
+
+/// A periodic channel: L × L of fluid between no-slip walls at y = 0 and y = L,
+/// periodic along x. A body force gives plane Poiseuille flow, a sliding lid
+/// Couette flow (analytic.md §2.1–2.2). `fluid.gravity` must be 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channel {
+    /// Gap between the walls L, m: the reference depth.
+    pub width: f64,
+    /// Body force along x, m/s².
+    pub body_force: f64,
+    /// Speed of the upper wall along x, m/s.
+    pub lid_speed: f64,
 }
 
 /// Dam break over a wet bed (SPEC §8). Lengths in m, x along the tank from the back
@@ -326,6 +365,22 @@ impl Geometry {
         match self {
             Self::DamBreak(_) => GeometryKind::DamBreak,
             Self::Hydrostatic(_) => GeometryKind::Hydrostatic,
+            Self::Film(_) => GeometryKind::Film,
+            Self::Channel(_) => GeometryKind::Channel,
+        }
+    }
+
+    /// Whether this is a periodic shear flow (film or channel) rather than a tank.
+    pub const fn is_shear_flow(&self) -> bool {
+        matches!(self, Self::Film(_) | Self::Channel(_))
+    }
+
+    /// The body force along x of a shear flow, m/s² (0 for a tank).
+    pub const fn body_force_x(&self) -> f64 {
+        match self {
+            Self::Film(g) => g.body_force,
+            Self::Channel(g) => g.body_force,
+            Self::DamBreak(_) | Self::Hydrostatic(_) => 0.0,
         }
     }
 
@@ -334,6 +389,8 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_length,
             Self::Hydrostatic(g) => g.tank_length,
+            Self::Film(g) => g.side,
+            Self::Channel(g) => g.width,
         }
     }
 
@@ -342,6 +399,8 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_height,
             Self::Hydrostatic(g) => g.tank_height,
+            Self::Film(g) => g.side,
+            Self::Channel(g) => g.width,
         }
     }
 
@@ -350,6 +409,8 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_width,
             Self::Hydrostatic(g) => g.tank_width,
+            Self::Film(g) => g.side,
+            Self::Channel(g) => g.width,
         }
     }
 
@@ -359,6 +420,8 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.reservoir_depth,
             Self::Hydrostatic(g) => g.depth,
+            Self::Film(g) => g.side,
+            Self::Channel(g) => g.width,
         }
     }
 }
@@ -398,6 +461,11 @@ pub struct Eos {
     pub stiffness: Stiffness,
     /// `f` in `B = f ρ0 g H / γ`, i.e. `c0² = f g H`.
     pub stiffness_factor: f64,
+    /// An explicit sound speed c0, m/s: when given, the stiffness is constant,
+    /// `B = ρ0 c0² / γ`, whatever `stiffness` and `stiffness_factor` say. Needed
+    /// where no gravity sets a depth scale (films, channels).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sound_speed: Option<f64>,
 }
 
 /// Monaghan artificial viscosity (15), (16).
@@ -418,6 +486,9 @@ pub struct ArtificialViscosity {
 pub struct Walls {
     /// Monaghan LJ strength `D = lj_factor · g · H`.
     pub lj_factor: f64,
+    /// An explicit LJ strength `D`, m²/s², in place of `lj_factor · g · H`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lj_strength: Option<f64>,
     /// Morris cap on `1 + d_B / d_a`.
     pub beta_max: f64,
 }
@@ -543,6 +614,21 @@ impl Case {
     /// Initial particle spacing `dx = reference_depth / particles_per_depth`, m.
     pub fn spacing(&self) -> f64 {
         self.reference_depth() / f64::from(self.particles_per_depth())
+    }
+
+    /// The flow's velocity scale, m/s: `sqrt(2 g H)` in a tank; the steady peak
+    /// velocity of a film (`G L²/(2ν)`) or channel (`F L²/(8ν)`, or the lid speed).
+    pub fn speed_scale(&self) -> f64 {
+        let nu = self.fluid.viscosity / self.fluid.density;
+        let l = self.reference_depth();
+        match &self.geometry {
+            Geometry::Film(g) if nu > 0.0 => g.body_force * l * l / (2.0 * nu),
+            Geometry::Channel(g) if nu > 0.0 => {
+                (g.body_force * l * l / (8.0 * nu)).max(g.lid_speed)
+            }
+            Geometry::Channel(g) => g.lid_speed,
+            _ => (2.0 * self.fluid.gravity * l).sqrt(),
+        }
     }
 
     /// Initial smoothing length `h = smoothing_ratio · dx`, m.

@@ -7,8 +7,8 @@
 //! came from the file or from a `--set`.
 
 use super::{
-    ArtificialViscosity, Case, CaseError, DamBreak, Eos, Fluid, Geometry, GeometryKind,
-    Hydrostatic, Name, Output, Resolution, Time, Walls,
+    ArtificialViscosity, Case, CaseError, Channel, DamBreak, Eos, Film, Fluid, Geometry,
+    GeometryKind, Hydrostatic, Name, Output, Resolution, Time, Walls,
 };
 use toml::{Table, Value};
 
@@ -40,13 +40,20 @@ const DAM_BREAK: &[&str] = &[
     "gate_speed",
 ];
 const HYDROSTATIC: &[&str] = &["kind", "tank_length", "tank_height", "tank_width", "depth"];
+const FILM: &[&str] = &["kind", "side", "body_force"];
+const CHANNEL: &[&str] = &["kind", "width", "body_force", "lid_speed"];
 const RESOLUTION: &[&str] = &["preset", "particles_per_depth", "smoothing_ratio"];
 const FLUID: &[&str] = &["density", "viscosity", "gravity"];
-const EOS: &[&str] = &["gamma", "stiffness", "stiffness_factor"];
+const EOS: &[&str] = &["gamma", "stiffness", "stiffness_factor", "sound_speed"];
 const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
-const WALLS: &[&str] = &["lj_factor", "beta_max"];
+const WALLS: &[&str] = &["lj_factor", "lj_strength", "beta_max"];
 const TIME: &[&str] = &["end", "cfl", "dt"];
 const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png"];
+
+/// Default sound speed of films and channels, m/s: 200 times the film's steady
+/// surface velocity (5e-5 m/s), so density varies by ~(1/200)² and the Courant
+/// limit stays above the viscous one at every resolution of the study.
+const SHEAR_SOUND_SPEED: f64 = 0.01;
 
 /// The paper's snapshot times (SPEC §8), s.
 const PAPER_SNAPSHOTS: [f64; 7] = [0.156, 0.219, 0.281, 0.343, 0.406, 0.468, 0.531];
@@ -56,7 +63,13 @@ fn section_keys(section: &str) -> Option<Vec<&'static str>> {
     let keys: &[&str] = match section {
         "geometry" => {
             let mut keys = DAM_BREAK.to_vec();
-            keys.extend(HYDROSTATIC.iter().filter(|k| !DAM_BREAK.contains(k)));
+            for kind in [HYDROSTATIC, FILM, CHANNEL] {
+                for key in kind {
+                    if !keys.contains(key) {
+                        keys.push(key);
+                    }
+                }
+            }
             return Some(keys);
         }
         "resolution" => RESOLUTION,
@@ -325,6 +338,25 @@ fn geometry(top: &mut Section) -> Result<Geometry, CaseError> {
             s.finish()?;
             Geometry::Hydrostatic(g)
         }
+        GeometryKind::Film => {
+            let mut s = Section::new("geometry", table, FILM);
+            let g = Film {
+                side: s.f64_or("side", 1e-3)?,
+                body_force: s.f64_or("body_force", 1e-4)?,
+            };
+            s.finish()?;
+            Geometry::Film(g)
+        }
+        GeometryKind::Channel => {
+            let mut s = Section::new("geometry", table, CHANNEL);
+            let g = Channel {
+                width: s.f64_or("width", 1e-3)?,
+                body_force: s.f64_or("body_force", 2e-4)?,
+                lid_speed: s.f64_or("lid_speed", 0.0)?,
+            };
+            s.finish()?;
+            Geometry::Channel(g)
+        }
     };
     Ok(geometry)
 }
@@ -335,11 +367,15 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     let mut top = Section::new("", root, TOP);
     let geometry = geometry(&mut top)?;
     let hydrostatic = geometry.kind() == GeometryKind::Hydrostatic;
+    // Films and channels: the Morris, Fox & Zhu (1997) set-up, water at 1e-3 m
+    // scale, no gravity across the layer, no artificial viscosity, a 4 s run.
+    let shear = geometry.is_shear_flow();
 
-    let default_name = if hydrostatic {
-        "hydrostatic"
-    } else {
-        "dam_break_wet_bed"
+    let default_name = match geometry.kind() {
+        GeometryKind::DamBreak => "dam_break_wet_bed",
+        GeometryKind::Hydrostatic => "hydrostatic",
+        GeometryKind::Film => "film_inclined_plane",
+        GeometryKind::Channel => "channel",
     };
     let name = top.string_or("name", default_name)?;
     let dimension = top.opt_int("dimension")?.unwrap_or(2);
@@ -379,8 +415,11 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     let mut s = top.section("fluid", FLUID)?;
     let fluid = Fluid {
         density: s.f64_or("density", 1000.0)?,
-        viscosity: s.f64_or("viscosity", if hydrostatic { 1e-3 } else { 3.2e-3 })?,
-        gravity: s.f64_or("gravity", 9.81)?,
+        viscosity: s.f64_or(
+            "viscosity",
+            if hydrostatic || shear { 1e-3 } else { 3.2e-3 },
+        )?,
+        gravity: s.f64_or("gravity", if shear { 0.0 } else { 9.81 })?,
     };
     s.finish()?;
 
@@ -389,13 +428,17 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         gamma: s.f64_or("gamma", 7.0)?,
         stiffness: s.name_or("stiffness", super::Stiffness::Depth)?,
         stiffness_factor: s.f64_or("stiffness_factor", 200.0)?,
+        sound_speed: match s.opt_f64("sound_speed")? {
+            None if shear => Some(SHEAR_SOUND_SPEED),
+            c => c,
+        },
     };
     s.finish()?;
 
     let mut s = top.section("artificial_viscosity", ARTIFICIAL_VISCOSITY)?;
     let artificial_viscosity = ArtificialViscosity {
-        alpha: s.f64_or("alpha", 1.0)?,
-        beta: s.f64_or("beta", 1.0)?,
+        alpha: s.f64_or("alpha", if shear { 0.0 } else { 1.0 })?,
+        beta: s.f64_or("beta", if shear { 0.0 } else { 1.0 })?,
         epsilon: s.f64_or("epsilon", 0.1)?,
     };
     s.finish()?;
@@ -403,22 +446,37 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     let mut s = top.section("walls", WALLS)?;
     let walls = Walls {
         lj_factor: s.f64_or("lj_factor", 5.0)?,
+        lj_strength: match s.opt_f64("lj_strength")? {
+            None if shear => Some(SHEAR_SOUND_SPEED * SHEAR_SOUND_SPEED),
+            d => d,
+        },
         beta_max: s.f64_or("beta_max", 1.5)?,
     };
     s.finish()?;
 
     let mut s = top.section("time", TIME)?;
     let time = Time {
-        end: s.f64_or("end", if hydrostatic { 1.0 } else { 0.6 })?,
+        end: s.f64_or(
+            "end",
+            match geometry.kind() {
+                GeometryKind::DamBreak => 0.6,
+                GeometryKind::Hydrostatic => 1.0,
+                GeometryKind::Film | GeometryKind::Channel => 4.0,
+            },
+        )?,
         cfl: s.f64_or("cfl", 0.25)?,
         dt: s.opt_f64("dt")?,
     };
     s.finish()?;
 
     let mut s = top.section("output", OUTPUT)?;
-    let default_snapshots: &[f64] = if hydrostatic { &[] } else { &PAPER_SNAPSHOTS };
+    let default_snapshots: &[f64] = if geometry.kind() == GeometryKind::DamBreak {
+        &PAPER_SNAPSHOTS
+    } else {
+        &[]
+    };
     let output = Output {
-        frame_interval: s.f64_or("frame_interval", 0.02)?,
+        frame_interval: s.f64_or("frame_interval", if shear { 0.1 } else { 0.02 })?,
         snapshots: s.f64_array_or("snapshots", default_snapshots)?,
         vtk: s.bool_or("vtk", true)?,
         png: s.bool_or("png", true)?,

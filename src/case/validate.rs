@@ -85,6 +85,9 @@ impl Case {
         let gamma = self.eos.gamma;
         check("eos.gamma", gamma, gamma > 1.0, "> 1")?;
         positive("eos.stiffness_factor", self.eos.stiffness_factor)?;
+        if let Some(c0) = self.eos.sound_speed {
+            positive("eos.sound_speed", c0)?;
+        }
 
         let av = &self.artificial_viscosity;
         non_negative("artificial_viscosity.alpha", av.alpha)?;
@@ -92,6 +95,9 @@ impl Case {
         positive("artificial_viscosity.epsilon", av.epsilon)?;
 
         non_negative("walls.lj_factor", self.walls.lj_factor)?;
+        if let Some(d) = self.walls.lj_strength {
+            non_negative("walls.lj_strength", d)?;
+        }
         let beta_max = self.walls.beta_max;
         check("walls.beta_max", beta_max, beta_max >= 1.0, ">= 1")?;
 
@@ -157,6 +163,24 @@ impl Case {
                     format_args!("in (0, geometry.tank_height = {tank_height})"),
                 )?;
             }
+            Geometry::Film(g) => {
+                non_negative("geometry.body_force", g.body_force)?;
+            }
+            Geometry::Channel(g) => {
+                non_negative("geometry.body_force", g.body_force)?;
+                non_negative("geometry.lid_speed", g.lid_speed)?;
+            }
+        }
+        if self.geometry.is_shear_flow() && self.fluid.gravity != 0.0 {
+            return Err(CaseError::invalid(
+                "fluid.gravity",
+                format!(
+                    "must be 0 for geometry.kind = \"{}\" (got {}): the layer is rotated so \
+                     that only geometry.body_force drives it, along x",
+                    self.geometry.kind(),
+                    self.fluid.gravity
+                ),
+            ));
         }
         Ok(())
     }

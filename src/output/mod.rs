@@ -10,6 +10,7 @@
 //! Every error carries the path of the file involved, so a message such as "cannot
 //! write out/frames/frame_00012.vtu: No space left on device" tells the user what to fix.
 
+pub mod chart;
 mod csv;
 mod picture;
 mod vtk;

@@ -40,7 +40,7 @@ const MIN_PLOT_WIDTH: u32 = 100;
 /// Guards against bounds like 1 m × 1 km turning into a gigapixel image.
 const MAX_HEIGHT: u32 = 16_384;
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const TITLE_FONT_SIZE: u32 = 24;
 const DESC_FONT_SIZE: u32 = 18;
 const TICK_FONT_SIZE: u32 = 15;
@@ -155,7 +155,7 @@ impl Layout {
 
 /// plotters' font table is global; the machines have no system fonts, so the embedded
 /// DejaVu Sans is registered once under the family name every text style here uses.
-fn register_fonts(path: &Path) -> Result<()> {
+pub(crate) fn register_fonts(path: &Path) -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()

@@ -10,6 +10,8 @@
 //! pieces: [`order::fit_order`] fits an observed order of convergence and
 //! [`report`] writes the files.
 
+pub mod analytic;
+pub mod film;
 pub mod hydrostatic;
 pub mod order;
 pub mod report;

@@ -2,7 +2,7 @@
 //! (`DIR/NAME.json`, `DIR/NAME.md`).
 
 use clap::{Parser, Subcommand};
-use sphlab_verification::{hydrostatic, report};
+use sphlab_verification::{film, hydrostatic, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -23,10 +23,69 @@ enum Study {
         #[arg(long, default_value = "verification-output")]
         out: PathBuf,
     },
+    /// Film flow down an inclined plane: the paper's convergence study (Tables 1-2),
+    /// three rows x 100-900 particles (100-4900 with --full), errors at t = 4 s
+    /// against the analytic profile, observed orders, plots.
+    Film {
+        /// Run the paper's full range, 100-4900 particles (about 25 min on 2 cores).
+        #[arg(long)]
+        full: bool,
+        /// Output folder for film.json, film.md and the PNG plots.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Extra case overrides KEY=VALUE applied to every run, e.g. viscosity=tensor.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+fn fail(e: &dyn std::fmt::Display, code: i32) -> ExitCode {
+    eprintln!("verify: error: {e}");
+    ExitCode::from(code.clamp(1, 255) as u8)
+}
+
+fn film_study(full: bool, out: &std::path::Path, threads: usize, set: &[String]) -> ExitCode {
+    let extra: Result<Vec<_>, _> = set.iter().map(|s| sphlab::case::parse_set(s)).collect();
+    let extra = match extra {
+        Ok(e) => e,
+        Err(e) => return fail(&e, e.exit_code()),
+    };
+    let counts: &[usize] = if full {
+        &film::PARTICLE_COUNTS
+    } else {
+        &film::QUICK_COUNTS
+    };
+    let study = match film::study(&film::PAPER_ROWS, counts, &extra, threads) {
+        Ok(s) => s,
+        Err(e) => return fail(&e, e.exit_code()),
+    };
+    let profile_at = if full { 2500 } else { 900 };
+    let plots = match film::plots(&study, &film::PAPER_ROWS, out, profile_at) {
+        Ok(p) => p,
+        Err(e) => return fail(&e, 1),
+    };
+    let md = film::markdown(&study, &plots);
+    print!("{md}");
+    match report::write_report(out, "film", &study, &md) {
+        Ok((json, _)) => {
+            eprintln!("verify: wrote {}", json.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(&e, 1),
+    }
 }
 
 fn main() -> ExitCode {
     match Cli::parse().study {
+        Study::Film {
+            full,
+            out,
+            threads,
+            set,
+        } => film_study(full, &out, threads, &set),
         Study::Hydrostatic { out } => {
             let mut rows = Vec::new();
             for dimension in [2, 3] {
