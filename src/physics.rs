@@ -350,3 +350,117 @@ where
     }
     acc + phys.body_force
 }
+
+/// Renormalised strain rates of boundary particles (Morris walls, tensor viscosity).
+///
+/// Pass A gives a boundary particle `B` the strain `Σ_a V_a v_aB ⊗ ∇_B W` over its
+/// fluid neighbours only, with `v_aB` the no-slip extrapolation. Its support is cut
+/// by the wall, so even a linear velocity field comes out short, by the fraction of
+/// the support that lies in the fluid (about half for the first wall layer, less
+/// deeper in). The fluid next to the wall then feels a stress divergence that is
+/// wrong by O(σ/h), which grows as dx shrinks. Here the gradient is divided by the
+/// moment matrix of the same sum, `M = −Σ_a V_a x_Ba ⊗ ∇_B W`, which makes it exact
+/// for linear fields (`M = I` for a full support). A particle whose `M` is nearly
+/// singular (too few fluid neighbours to span the space) gets zero strain.
+pub fn renormalised_boundary_strain<T, const D: usize, K, B>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    strain: &mut [Tensor<T, D>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+{
+    strain
+        .par_chunks_mut(CHUNK)
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, (strain, list))| {
+            for (k, strain_i) in strain.iter_mut().enumerate() {
+                let i = c * CHUNK + k;
+                if i >= f.n_fluid {
+                    *strain_i = boundary_strain_particle::<T, D, K, B>(f, phys, i, list.of(k));
+                }
+            }
+        });
+}
+
+#[inline(never)]
+fn boundary_strain_particle<T, const D: usize, K, B>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: &[u32],
+) -> Tensor<T, D>
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+{
+    let x_i = f.x[i];
+    let v_i = f.v[i];
+    let h_i = f.h[i];
+    let wall = &f.walls[f.wall[i] as usize];
+    let mut grad_v = Tensor::<T, D>::zeros();
+    let mut moment = Tensor::<T, D>::zeros();
+    for &j in neighbours {
+        let j = j as usize;
+        let Some(Pair { x_ij, grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, j) else {
+            continue;
+        };
+        let volume = f.m[j] / f.rho[j];
+        let d_a = wall.distance(&f.x[j]);
+        let v_ji = B::viscous_relative_velocity(&f.v[j], &v_i, d_a, f.depth[i], &phys.walls);
+        grad_v += (v_ji * volume) * grad.transpose();
+        moment -= (x_ij * volume) * grad.transpose();
+    }
+    let Some(inverse) = well_conditioned_inverse(&moment) else {
+        return Tensor::zeros();
+    };
+    let g = grad_v * inverse;
+    let trace = g.trace();
+    let mut s = g + g.transpose();
+    let iso = trace * T::lit(2.0) / T::count(D);
+    for a in 0..D {
+        s[(a, a)] -= iso;
+    }
+    s
+}
+
+/// The inverse of a moment matrix by Gauss–Jordan elimination with partial
+/// pivoting, or `None` when a pivot falls below 0.1: the neighbours do not span the
+/// space well enough (the full-support matrix is the identity).
+fn well_conditioned_inverse<T: Real, const D: usize>(m: &Tensor<T, D>) -> Option<Tensor<T, D>> {
+    let mut a = *m;
+    let mut inv = Tensor::<T, D>::identity();
+    for col in 0..D {
+        let pivot = (col..D).max_by(|&r, &s| {
+            a[(r, col)]
+                .abs()
+                .partial_cmp(&a[(s, col)].abs())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?;
+        let p = a[(pivot, col)];
+        if !(p.abs() >= T::lit(0.1)) {
+            return None;
+        }
+        a.swap_rows(col, pivot);
+        inv.swap_rows(col, pivot);
+        for k in 0..D {
+            a[(col, k)] /= p;
+            inv[(col, k)] /= p;
+        }
+        for r in 0..D {
+            if r != col {
+                let factor = a[(r, col)];
+                for k in 0..D {
+                    let (ack, ick) = (a[(col, k)], inv[(col, k)]);
+                    a[(r, k)] -= factor * ack;
+                    inv[(r, k)] -= factor * ick;
+                }
+            }
+        }
+    }
+    Some(inv)
+}

@@ -270,6 +270,17 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 &mut strain,
             );
         });
+        if V::NEEDS_STRAIN && B::NEEDS_WALL_DISTANCE {
+            let lists = &self.neighbours.chunks;
+            self.par.install(|| {
+                physics::renormalised_boundary_strain::<T, D, K, B>(
+                    &self.fields(),
+                    &self.physics,
+                    lists,
+                    &mut strain,
+                );
+            });
+        }
         self.particles.drho = drho;
         self.particles.strain = strain;
         let mut dv = std::mem::take(&mut self.particles.dv);

@@ -33,6 +33,10 @@ pub const DAM_BREAK_WET_BED: &str = include_str!("../../cases/dam_break_wet_bed.
 pub const HYDROSTATIC_2D: &str = include_str!("../../cases/hydrostatic_2d.toml");
 /// Film flow down an inclined plane: the convergence test of SPEC §7.
 pub const FILM_INCLINED_PLANE: &str = include_str!("../../cases/film_inclined_plane.toml");
+/// Transient plane Poiseuille flow between two walls (analytic.md §2.1).
+pub const POISEUILLE: &str = include_str!("../../cases/poiseuille.toml");
+/// Transient Couette flow under a sliding lid (analytic.md §2.2).
+pub const COUETTE: &str = include_str!("../../cases/couette.toml");
 /// Water at rest in a small 3-D tank, coarse enough for the test suite.
 pub const HYDROSTATIC_3D: &str = include_str!("../../cases/hydrostatic_3d.toml");
 

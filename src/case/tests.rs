@@ -13,6 +13,9 @@ fn every_case_file_parses_and_validates() {
         ("dam_break_wet_bed.toml", DAM_BREAK_WET_BED),
         ("hydrostatic_2d.toml", HYDROSTATIC_2D),
         ("hydrostatic_3d.toml", HYDROSTATIC_3D),
+        ("film_inclined_plane.toml", FILM_INCLINED_PLANE),
+        ("poiseuille.toml", POISEUILLE),
+        ("couette.toml", COUETTE),
     ] {
         let case = Case::from_toml_str(text).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(format!("{}.toml", case.name), file);
@@ -213,7 +216,14 @@ fn parse_set_splits_at_the_first_equals() {
 
 #[test]
 fn resolved_case_round_trips_through_toml_and_json() {
-    for text in [DAM_BREAK_WET_BED, HYDROSTATIC_2D, HYDROSTATIC_3D] {
+    for text in [
+        DAM_BREAK_WET_BED,
+        HYDROSTATIC_2D,
+        HYDROSTATIC_3D,
+        FILM_INCLINED_PLANE,
+        POISEUILLE,
+        COUETTE,
+    ] {
         let case = Case::from_toml_str(text).unwrap();
         let again = Case::from_toml_str(&toml::to_string(&case).unwrap()).unwrap();
         assert_eq!(again, case);
@@ -260,4 +270,36 @@ fn missing_file_names_its_path() {
     let err = Case::from_file("/no/such/dir/case.toml").unwrap_err();
     assert!(matches!(err, CaseError::Io { .. }));
     assert!(err.to_string().contains("/no/such/dir/case.toml"), "{err}");
+}
+
+#[test]
+fn shear_flows_refuse_gravity_and_bad_drivers() {
+    let cases = [
+        (FILM_INCLINED_PLANE, "fluid.gravity", "9.81"),
+        (FILM_INCLINED_PLANE, "geometry.body_force", "-1e-4"),
+        (POISEUILLE, "geometry.lid_speed", "-1.0"),
+        (COUETTE, "eos.sound_speed", "0.0"),
+        (COUETTE, "walls.lj_strength", "-1.0"),
+    ];
+    for (text, key, value) in cases {
+        let err = Case::from_toml_str_with_overrides(text, &set(&[(key, value)])).unwrap_err();
+        assert_eq!(err.key(), Some(key), "{key}={value}: {err}");
+    }
+    // A film key does not belong to a dam break.
+    let err = Case::from_toml_str("[geometry]\nside = 1e-3\n").unwrap_err();
+    assert!(matches!(err, CaseError::UnknownKey { .. }), "{err}");
+}
+
+#[test]
+fn film_defaults_are_the_papers_set_up() {
+    let case = Case::from_toml_str("[geometry]\nkind = \"film\"\n").unwrap();
+    let Geometry::Film(g) = &case.geometry else {
+        panic!("a film");
+    };
+    assert_eq!((g.side, g.body_force), (1e-3, 1e-4));
+    assert_eq!(case.fluid.gravity, 0.0);
+    assert_eq!(case.fluid.viscosity / case.fluid.density, 1e-6);
+    assert_eq!(case.time.end, 4.0);
+    assert_eq!(case.artificial_viscosity.alpha, 0.0);
+    assert!(case.eos.sound_speed.is_some());
 }

@@ -6,11 +6,14 @@
 //! number.
 //!
 //! Studies so far: [`hydrostatic`] (water at rest in a tank, 2-D and 3-D, f32 and
-//! f64). The convergence, energy, precision and experiment studies build on these
+//! f64), [`film`] (the paper's convergence study on a film down an inclined plane)
+//! and [`channel`] (start-up of Poiseuille and Couette flow), against the series of
+//! [`analytic`]. The convergence, energy, precision and experiment studies build on these
 //! pieces: [`order::fit_order`] fits an observed order of convergence and
 //! [`report`] writes the files.
 
 pub mod analytic;
+pub mod channel;
 pub mod film;
 pub mod hydrostatic;
 pub mod order;

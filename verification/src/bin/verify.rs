@@ -2,7 +2,7 @@
 //! (`DIR/NAME.json`, `DIR/NAME.md`).
 
 use clap::{Parser, Subcommand};
-use sphlab_verification::{film, hydrostatic, report};
+use sphlab_verification::{channel, film, hydrostatic, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -40,6 +40,32 @@ enum Study {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Start-up of plane Poiseuille and Couette flow at 10, 20, 30 particles across,
+    /// errors against the analytic series at t = 0.0225 ... 1 s.
+    Channel {
+        /// Output folder for channel.json and channel.md.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+}
+
+fn channel_study(out: &std::path::Path, threads: usize) -> ExitCode {
+    let study = match channel::study(&[], threads) {
+        Ok(s) => s,
+        Err(e) => return fail(&e, e.exit_code()),
+    };
+    let md = channel::markdown(&study);
+    print!("{md}");
+    match report::write_report(out, "channel", &study, &md) {
+        Ok((json, _)) => {
+            eprintln!("verify: wrote {}", json.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(&e, 1),
+    }
 }
 
 fn fail(e: &dyn std::fmt::Display, code: i32) -> ExitCode {
@@ -86,6 +112,7 @@ fn main() -> ExitCode {
             threads,
             set,
         } => film_study(full, &out, threads, &set),
+        Study::Channel { out, threads } => channel_study(&out, threads),
         Study::Hydrostatic { out } => {
             let mut rows = Vec::new();
             for dimension in [2, 3] {
