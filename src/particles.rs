@@ -46,6 +46,13 @@ pub struct Particles<T: Real, const D: usize> {
     pub dv: Vec<Vector<T, D>>,
     /// Deviatoric strain-rate tensor ε (eqs. 13–14, corrected) \[1/s\].
     pub strain: Vec<Tensor<T, D>>,
+    /// Thermal energy per unit mass `u` at the current time level (predicted), from
+    /// eqs. (28)–(29) made pairwise consistent \[J/kg\]; 0 for boundary particles.
+    pub u: Vec<T>,
+    /// Thermal energy at the last half step `u^{n−1/2}`.
+    pub u_half: Vec<T>,
+    /// Heating rate `du/dt` from the latest derivative evaluation \[W/kg\].
+    pub du: Vec<T>,
     /// Whether a fluid particle has ever left the tank.
     pub leaked: Vec<bool>,
 }
@@ -94,6 +101,9 @@ impl<T: Real, const D: usize> Particles<T, D> {
         s.drho = vec![T::zero(); n];
         s.dv = vec![Vector::zeros(); n];
         s.strain = vec![Tensor::zeros(); n];
+        s.u = vec![T::zero(); n];
+        s.u_half = vec![T::zero(); n];
+        s.du = vec![T::zero(); n];
         s.leaked = vec![false; n];
         s
     }
@@ -139,6 +149,9 @@ impl<T: Real, const D: usize> Particles<T, D> {
         permute_in_place(&mut self.drho, order, done);
         permute_in_place(&mut self.dv, order, done);
         permute_in_place(&mut self.strain, order, done);
+        permute_in_place(&mut self.u, order, done);
+        permute_in_place(&mut self.u_half, order, done);
+        permute_in_place(&mut self.du, order, done);
         permute_in_place(&mut self.leaked, order, done);
     }
 }

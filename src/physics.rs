@@ -234,7 +234,8 @@ where
 
 /// Pass B: acceleration of every fluid particle (eq. 11 with artificial viscosity,
 /// the chosen viscosity operator, the wall force of `B` and the body force).
-/// Entries for boundary particles are set to zero.
+/// Entries for boundary particles are set to zero. The energy terms of the same pass
+/// are computed and dropped; the solver calls [`momentum_and_heating`].
 pub fn momentum<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
@@ -253,12 +254,96 @@ pub fn momentum<T, const D: usize, K, B, V>(
             for (k, dv_i) in dv.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
                 *dv_i = if i < f.n_fluid {
-                    pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k))
+                    pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k)).0
                 } else {
                     Vector::zeros()
                 };
             }
         });
+}
+
+/// Pass B with its energy terms: as [`momentum`], and for every fluid particle its
+/// heating rate `du/dt` (SPEC eq. 29, made pairwise consistent) and its
+/// [`WallPower`]. Entries for boundary particles are zero.
+pub fn momentum_and_heating<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    dv: &mut [Vector<T, D>],
+    du: &mut [T],
+    wall_power: &mut [WallPower<T>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    dv.par_chunks_mut(CHUNK)
+        .zip(du.par_chunks_mut(CHUNK))
+        .zip(wall_power.par_chunks_mut(CHUNK))
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, (((dv, du), power), list))| {
+            let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
+            for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
+                let i = c * CHUNK + k;
+                (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
+                    let (a, heat) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    (a, heat.du, heat.walls)
+                } else {
+                    (Vector::zeros(), T::zero(), WallPower::default())
+                };
+            }
+        });
+}
+
+/// What the walls give one fluid particle, per unit mass \[W/kg\], split the way the
+/// energy budget books it (see [`crate::solver::EnergyBudget`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallPower<T> {
+    /// `Σ_B a_iB · v_B`: the power of every wall-particle force (Lennard-Jones
+    /// included) at the wall's own velocity; nonzero only at moving walls (the gate).
+    pub moving: T,
+    /// `Σ_B ½ a_iB · v_iB` over the pressure, artificial-viscosity and viscous forces:
+    /// the wall particle's half of the pair's heating, which the wall keeps. Booked as
+    /// work on the fluid so that the fluid's budget closes.
+    pub exchange: T,
+    /// `Σ_B −a_iB^LJ · v_iB`: the rate of change of the Lennard-Jones potential.
+    pub lennard_jones: T,
+}
+
+/// The energy side of one fluid particle's pass-B sum.
+#[derive(Clone, Copy, Debug, Default)]
+struct Heating<T> {
+    du: T,
+    walls: WallPower<T>,
+}
+
+impl<T: Real> Heating<T> {
+    /// Books one pair. `a_diss` is the acceleration of i by j's pressure, artificial
+    /// viscosity and viscous forces, `a_wall` the wall force (Lennard-Jones), `v_ij`
+    /// the true relative velocity (not the extrapolated one the viscous terms see)
+    /// and `v_j` the velocity of j. Each pair heats each of its particles by half of
+    /// the work its forces take from the relative motion, `−a_diss · v_ij m_i`; for a
+    /// wall pair, the wall's half and the work at the wall's velocity go to
+    /// [`WallPower`].
+    #[inline(always)]
+    fn add<const D: usize>(
+        &mut self,
+        a_diss: &Vector<T, D>,
+        a_wall: &Vector<T, D>,
+        v_ij: &Vector<T, D>,
+        v_j: &Vector<T, D>,
+        boundary_j: bool,
+    ) {
+        let half_work = a_diss.dot(v_ij) * T::lit(0.5);
+        self.du -= half_work;
+        if boundary_j {
+            self.walls.moving += (a_diss + a_wall).dot(v_j);
+            self.walls.exchange += half_work;
+            self.walls.lennard_jones -= a_wall.dot(v_ij);
+        }
+    }
 }
 
 #[inline(never)]
@@ -267,7 +352,7 @@ fn pass_b_particle<T, const D: usize, K, B, V>(
     phys: &Physics<T, D>,
     i: usize,
     neighbours: &[u32],
-) -> Vector<T, D>
+) -> (Vector<T, D>, Heating<T>)
 where
     T: Real,
     K: Kernel,
@@ -289,6 +374,7 @@ where
         &zero_strain
     };
     let mut acc = Vector::<T, D>::zeros();
+    let mut heat = Heating::default();
     for &j in neighbours {
         let j = j as usize;
         let Some(Pair {
@@ -313,7 +399,9 @@ where
             T::zero()
         };
         let m_j = f.m[j];
-        acc -= grad * (m_j * (p_i + f.p[j] / (rho_j * rho_j) + pi_ij));
+        let a_pressure = grad * (m_j * (p_i + f.p[j] / (rho_j * rho_j) + pi_ij));
+        acc -= a_pressure;
+        let mut a_diss = -a_pressure;
         let boundary_j = j >= f.n_fluid;
         if V::NEEDS_STRAIN || V::NEEDS_VELOCITY {
             let v_visc = if V::NEEDS_VELOCITY && boundary_j {
@@ -342,11 +430,18 @@ where
                     &zero_strain
                 },
             };
-            acc += V::acceleration(&pair, phys.mu);
+            let a_visc = V::acceleration(&pair, phys.mu);
+            acc += a_visc;
+            a_diss += a_visc;
         }
-        if boundary_j {
-            acc += B::wall_acceleration(&x_ij, r, &phys.walls);
-        }
+        let a_wall = if boundary_j {
+            let a = B::wall_acceleration(&x_ij, r, &phys.walls);
+            acc += a;
+            a
+        } else {
+            Vector::zeros()
+        };
+        heat.add(&a_diss, &a_wall, &v_ij, &f.v[j], boundary_j);
     }
-    acc + phys.body_force
+    (acc + phys.body_force, heat)
 }

@@ -11,7 +11,7 @@ use crate::kernel::{CubicSpline, Kernel, QuinticSpline, WendlandC2};
 use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, VtkSeries};
 use crate::physics::{ArtificialViscosity, Physics};
 use crate::scene::{Gate, TankLayout};
-use crate::solver::{Parallelism, Solver, StepError, TimeStepping};
+use crate::solver::{EnergyBudget, Parallelism, Solver, StepError, TimeStepping};
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -141,6 +141,13 @@ pub struct RunSummary {
     pub leaked_particles: usize,
     /// Final kinetic energy \[J\] (per metre in 2-D).
     pub kinetic_energy: f64,
+    /// The energy budget at the end (see [`EnergyBudget`]) \[J\] (per metre in 2-D).
+    pub energy: EnergyBudget,
+    /// Deviation of the budget's total from its initial value at the end time \[%\].
+    pub energy_deviation_percent: f64,
+    /// The largest `|deviation|` over the run, sampled at every row of
+    /// `timeseries.csv` (every frame and snapshot time) \[%\].
+    pub max_energy_deviation_percent: f64,
     /// Mean fluid speed at the end \[m/s\].
     pub mean_speed: f64,
     /// The most fluid particles ever found stuck to the lifted gate (see
@@ -380,8 +387,7 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
 
 /// Diagnostics of the fluid at one instant.
 struct Diagnostics {
-    kinetic: f64,
-    potential: f64,
+    energy: EnergyBudget,
     max_speed: f64,
     mean_speed: f64,
     max_density_deviation: f64,
@@ -394,14 +400,12 @@ fn diagnostics<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
 ) -> Diagnostics {
     let p = &s.particles;
     let rho0 = s.physics.eos.rho0.to_f64();
-    let (kinetic, potential) = s.mechanical_energy();
     let mut d = Diagnostics {
-        kinetic,
-        potential,
+        energy: s.energy(),
         max_speed: 0.0,
         mean_speed: 0.0,
         max_density_deviation: 0.0,
-        front_x: 0.0,
+        front_x: front_x(s, front_height),
     };
     for i in 0..p.n_fluid {
         let speed = p.v[i].norm().to_f64();
@@ -410,12 +414,32 @@ fn diagnostics<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         d.max_density_deviation = d
             .max_density_deviation
             .max((p.rho[i].to_f64() / rho0 - 1.0).abs());
-        if p.x[i][1].to_f64() > front_height {
-            d.front_x = d.front_x.max(p.x[i][0].to_f64());
-        }
     }
     d.mean_speed /= p.n_fluid.max(1) as f64;
     d
+}
+
+/// The height above which fluid counts as the bore front (`summary.json`'s
+/// `front_x`): the still downstream layer plus 1.5 dx for a dam break, none (every
+/// particle counts) otherwise.
+pub fn front_height(case: &Case) -> f64 {
+    match &case.geometry {
+        crate::case::Geometry::DamBreak(d) => d.layer_depth + 1.5 * case.spacing(),
+        crate::case::Geometry::Hydrostatic(_) => f64::NEG_INFINITY,
+    }
+}
+
+/// The bore front: the largest x of a fluid particle above `front_height` \[m\]
+/// (0 when there is none).
+pub fn front_x<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    solver: &Solver<T, D, K, B>,
+    front_height: f64,
+) -> f64 {
+    let p = &solver.particles;
+    (0..p.n_fluid)
+        .filter(|&i| p.x[i][1].to_f64() > front_height)
+        .map(|i| p.x[i][0].to_f64())
+        .fold(0.0, f64::max)
 }
 
 /// The running check for fluid carried up by the gate.
@@ -446,7 +470,7 @@ pub fn stuck_to_gate<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         .collect()
 }
 
-const CSV_COLUMNS: [&str; 10] = [
+const CSV_COLUMNS: [&str; 16] = [
     "time",
     "dt",
     "steps",
@@ -457,6 +481,12 @@ const CSV_COLUMNS: [&str; 10] = [
     "mean_speed",
     "max_density_deviation",
     "front_x",
+    "thermal_energy",
+    "lennard_jones_energy",
+    "wall_work",
+    "moving_wall_work",
+    "total_energy",
+    "energy_deviation_percent",
 ];
 
 fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
@@ -468,10 +498,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let (mut solver, scene) = build_solver::<T, D, K, B>(case, threads)?;
     let dx = case.spacing();
     // The bore front: the farthest fluid above the still downstream layer.
-    let front_height = match &case.geometry {
-        crate::case::Geometry::DamBreak(d) => d.layer_depth + 1.5 * dx,
-        crate::case::Geometry::Hydrostatic(_) => f64::NEG_INFINITY,
-    };
+    let front_height = front_height(case);
     let mut gate_check = match (&case.geometry, scene.gate_x) {
         (crate::case::Geometry::DamBreak(d), Some(x)) => Some(GateCheck {
             x,
@@ -522,24 +549,35 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
 
     let bar = progress_bar(opts.progress, end);
     let mut solver_seconds = 0.0;
+    let initial_energy = solver.energy();
+    let mut max_deviation: f64 = 0.0;
     let mut emit = |solver: &Solver<T, D, K, B>,
                     pictures: &mut Vec<String>,
                     frame_due: bool,
                     snapshot_due: bool|
      -> Result<(), RunError> {
         let d = diagnostics(solver, front_height);
+        let e = &d.energy;
+        let deviation = e.deviation_percent(&initial_energy);
+        max_deviation = max_deviation.max(deviation.abs());
         if let Some(csv) = csv.as_mut() {
             csv.row(&[
                 solver.time,
                 solver.last_dt.0,
                 solver.steps as f64,
-                d.kinetic,
-                d.potential,
-                d.kinetic + d.potential,
+                e.kinetic,
+                e.potential,
+                e.kinetic + e.potential,
                 d.max_speed,
                 d.mean_speed,
                 d.max_density_deviation,
                 d.front_x,
+                e.thermal,
+                e.lennard_jones,
+                e.wall_work,
+                e.moving_wall_work,
+                e.total(),
+                deviation,
             ])?;
         }
         if frame_due {
@@ -650,7 +688,11 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         tank_length: scene.length,
         gate_x: scene.gate_x,
         leaked_particles: solver.leaked_particles(),
-        kinetic_energy: d.kinetic,
+        kinetic_energy: d.energy.kinetic,
+        energy: d.energy,
+        energy_deviation_percent: d.energy.deviation_percent(&initial_energy),
+        max_energy_deviation_percent: max_deviation
+            .max(d.energy.deviation_percent(&initial_energy).abs()),
         mean_speed: d.mean_speed,
         front_x: d.front_x,
         gate_stuck_particles: gate_check.map(|g| g.worst),

@@ -5,7 +5,7 @@ use crate::boundary::{BoundaryModel, Wall};
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity};
 use crate::particles::Particles;
-use crate::physics::{self, Fields, Physics};
+use crate::physics::{self, Fields, Physics, WallPower};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
 use rayon::prelude::*;
@@ -92,6 +92,72 @@ pub enum StepLimit {
     Fixed,
 }
 
+/// The energy budget of the fluid at one time level \[J\] (per metre in 2-D).
+///
+/// The fluid's energy `kinetic + potential + thermal + lennard_jones` changes only by
+/// the work done on it by the walls, so [`EnergyBudget::total`], that energy minus
+/// `wall_work`, is conserved up to time-stepping and round-off error:
+/// - every pair's pressure, artificial-viscosity and viscous forces heat each of its
+///   two particles by half of the work they take from the pair's relative motion
+///   (`−½ m_i a_ij · v_ij`, evaluated with the predicted velocities at `t^n` that the
+///   forces themselves use), so fluid–fluid pairs only move energy between kinetic
+///   and thermal;
+/// - for a fluid–wall pair the fluid particle keeps its half; the wall particle's
+///   half, and the work of the wall forces at the wall's own velocity (the lifted
+///   gate), are `wall_work`; the Lennard-Jones force of Monaghan walls is
+///   conservative and stores its work in `lennard_jones` instead of heat;
+/// - thermal energy, Lennard-Jones potential and wall work are integrated with the
+///   same predictor–corrector as the density; positions that an elastic reflection
+///   or a periodic wrap moves are booked too (reflection as wall work, a wrap along
+///   the body force as a shift of the potential datum).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct EnergyBudget {
+    /// `Σ m |v|²/2` over fluid particles \[J\].
+    pub kinetic: f64,
+    /// `−Σ m F·x` (`Σ m g y` under gravity) over fluid particles, unwrapped across
+    /// periodic axes \[J\].
+    pub potential: f64,
+    /// `Σ m u` over fluid particles \[J\].
+    pub thermal: f64,
+    /// Lennard-Jones potential of the fluid in the wall force of Monaghan walls,
+    /// relative to t = 0 \[J\]; 0 for other boundary models.
+    pub lennard_jones: f64,
+    /// Work done on the fluid by the walls since t = 0 \[J\]: `moving_wall_work` plus
+    /// the wall particles' share of the pair heating (and elastic reflections).
+    pub wall_work: f64,
+    /// The part of `wall_work` done at the walls' own velocity (the gate) \[J\].
+    pub moving_wall_work: f64,
+}
+
+impl EnergyBudget {
+    /// The conserved quantity: the fluid's energy minus the work walls did on it \[J\].
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential + self.thermal + self.lennard_jones - self.wall_work
+    }
+
+    /// `100 (total − initial total) / |initial total|` \[%\].
+    pub fn deviation_percent(&self, initial: &Self) -> f64 {
+        let e0 = initial.total();
+        if e0 == 0.0 {
+            return 0.0;
+        }
+        100.0 * (self.total() - e0) / e0.abs()
+    }
+}
+
+/// Global energy accounts integrated by the predictor–corrector, in f64 whatever `T`
+/// is: `[moving-wall work, wall exchange, Lennard-Jones]`.
+#[derive(Clone, Copy, Debug, Default)]
+struct EnergyAccounts {
+    rate: [f64; 3],
+    half: [f64; 3],
+    now: [f64; 3],
+    /// Work of elastic reflections (Reflective walls) \[J\].
+    reflection: f64,
+    /// `Σ m F·(wrap shifts)`: the potential datum moved by periodic wraps \[J\].
+    potential_offset: f64,
+}
+
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
 /// kernel `K` and boundary model `B`.
 pub struct Solver<T: Real, const D: usize, K, B> {
@@ -125,6 +191,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub reorder_every: u64,
     order: Vec<u32>,
     done: Vec<bool>,
+    wall_power: Vec<WallPower<T>>,
+    /// Per fluid particle, from the latest drift: reflection work and wrap shift of
+    /// the potential, per unit mass.
+    events: Vec<[T; 2]>,
+    accounts: EnergyAccounts,
     dt_prev: T,
     par: std::sync::Arc<Parallelism>,
     policy: PhantomData<(K, B)>,
@@ -164,6 +235,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             reorder_every: 25,
             order: Vec::new(),
             done: Vec::new(),
+            wall_power: Vec::new(),
+            events: Vec::new(),
+            accounts: EnergyAccounts::default(),
             dt_prev: T::zero(),
             par: std::sync::Arc::new(par),
             policy: PhantomData,
@@ -273,11 +347,33 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.drho = drho;
         self.particles.strain = strain;
         let mut dv = std::mem::take(&mut self.particles.dv);
+        let mut du = std::mem::take(&mut self.particles.du);
+        let mut power = std::mem::take(&mut self.wall_power);
+        power.resize(dv.len(), WallPower::default());
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
-            physics::momentum::<T, D, K, B, V>(&self.fields(), &self.physics, lists, &mut dv);
+            physics::momentum_and_heating::<T, D, K, B, V>(
+                &self.fields(),
+                &self.physics,
+                lists,
+                &mut dv,
+                &mut du,
+                &mut power,
+            );
         });
         self.particles.dv = dv;
+        self.particles.du = du;
+        // A sum in particle order, the same on any number of threads.
+        let m = &self.particles.m;
+        let mut rate = [0.0; 3];
+        for (w, m) in power.iter().zip(m).take(self.particles.n_fluid) {
+            let m = m.to_f64();
+            rate[0] += m * w.moving.to_f64();
+            rate[1] += m * w.exchange.to_f64();
+            rate[2] += m * w.lennard_jones.to_f64();
+        }
+        self.accounts.rate = rate;
+        self.wall_power = power;
     }
 
     /// The time step allowed by the current state, and the limit that set it.
@@ -370,34 +466,56 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         for wall in &mut self.walls {
             wall.advance(dt);
         }
+        let a = &mut self.accounts;
+        for k in 0..3 {
+            a.half[k] += a.rate[k] * kick.to_f64();
+            a.now[k] = a.half[k] + a.rate[k] * predict.to_f64();
+        }
         let Self {
             particles: p,
             walls,
             periodic,
             par,
+            events,
+            physics,
             ..
         } = self;
         let n_fluid = p.n_fluid;
         let reflect = B::REFLECTS;
+        let track = reflect || periodic.any();
+        events.resize(p.x.len(), [T::zero(); 2]);
         let walls = &*walls;
         let periodic = &*periodic;
+        let force = physics.body_force;
         par.install(|| {
             let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
             x.par_iter_mut()
                 .zip(v.par_iter_mut())
                 .zip(v_half.par_iter_mut())
+                .zip(events.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, ((x, v), vh))| {
+                .for_each(|(i, (((x, v), vh), event))| {
                     if i < n_fluid {
                         *vh += dv[i] * kick;
                         *x += *vh * dt;
+                        let (x0, vh0) = (*x, *vh);
                         if reflect {
                             for wall in walls {
                                 wall.reflect(x, vh);
                             }
                         }
+                        let x1 = *x;
                         periodic.wrap(x);
                         *v = *vh + dv[i] * predict;
+                        if track {
+                            // What a reflection gave the particle, and how far a wrap
+                            // moved it along the body force (per unit mass).
+                            let reflected = (vh.norm_squared() - vh0.norm_squared())
+                                * T::lit(0.5)
+                                - force.dot(&(x1 - x0));
+                            let wrapped = force.dot(&(*x - x1));
+                            *event = [reflected, wrapped];
+                        }
                     } else {
                         *x += *v * dt;
                     }
@@ -410,7 +528,23 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     *rh += *d * kick;
                     *rho = *rh + *d * predict;
                 });
+            let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
+            u.par_iter_mut()
+                .zip(u_half.par_iter_mut())
+                .zip(du.par_iter())
+                .for_each(|((u, uh), d)| {
+                    *uh += *d * kick;
+                    *u = *uh + *d * predict;
+                });
         });
+        if track {
+            let a = &mut self.accounts;
+            for (e, m) in self.events.iter().zip(&self.particles.m).take(n_fluid) {
+                let m = m.to_f64();
+                a.reflection += m * e[0].to_f64();
+                a.potential_offset += m * e[1].to_f64();
+            }
+        }
     }
 
     fn check(&mut self) -> Result<(), StepError> {
@@ -456,6 +590,35 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             .iter()
             .filter(|&&l| l)
             .count()
+    }
+
+    /// The energy budget at the current time level (see [`EnergyBudget`]).
+    pub fn energy(&self) -> EnergyBudget {
+        let (kinetic, potential) = self.mechanical_energy();
+        let p = &self.particles;
+        let thermal = (0..p.n_fluid)
+            .map(|i| p.m[i].to_f64() * p.u[i].to_f64())
+            .sum();
+        let a = &self.accounts;
+        EnergyBudget {
+            kinetic,
+            potential: potential + a.potential_offset,
+            thermal,
+            lennard_jones: a.now[2],
+            wall_work: a.now[0] + a.now[1] + a.reflection,
+            moving_wall_work: a.now[0],
+        }
+    }
+
+    /// Total mass of the fluid \[kg\] (per metre in 2-D), summed in the order of the
+    /// particles' ids so that reordering cannot change its bits.
+    pub fn fluid_mass(&self) -> f64 {
+        let p = &self.particles;
+        let mut by_id: Vec<(u32, f64)> = (0..p.n_fluid)
+            .map(|i| (p.id[i], p.m[i].to_f64()))
+            .collect();
+        by_id.sort_unstable_by_key(|&(id, _)| id);
+        by_id.iter().map(|&(_, m)| m).sum()
     }
 
     /// Kinetic and potential energy of the fluid \[J\] (per unit length in 2-D),

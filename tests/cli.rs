@@ -259,6 +259,8 @@ fn good_short_run_writes_every_output() {
         "kernel",
         "boundary",
         "leaked_particles",
+        "energy_deviation_percent",
+        "max_energy_deviation_percent",
     ] {
         assert!(
             summary.get(key).is_some(),
@@ -298,6 +300,25 @@ fn good_short_run_writes_every_output() {
     assert!(
         csv.lines().count() >= 2,
         "timeseries.csv has no data rows:\n{csv}"
+    );
+    let header = csv.lines().next().unwrap_or_default();
+    for column in [
+        "kinetic_energy",
+        "potential_energy",
+        "thermal_energy",
+        "lennard_jones_energy",
+        "wall_work",
+        "total_energy",
+        "energy_deviation_percent",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == column),
+            "timeseries.csv lacks the {column} column: {header}"
+        );
+    }
+    assert!(
+        number("max_energy_deviation_percent") >= number("energy_deviation_percent").abs(),
+        "the maximum deviation is below the final one: {text}"
     );
     assert!(has(&out, "png"), "no PNG picture");
 }

@@ -2,7 +2,7 @@
 //! (`DIR/NAME.json`, `DIR/NAME.md`).
 
 use clap::{Parser, Subcommand};
-use sphlab_verification::{hydrostatic, report};
+use sphlab_verification::{energy, hydrostatic, precision, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -23,10 +23,78 @@ enum Study {
         #[arg(long, default_value = "verification-output")]
         out: PathBuf,
     },
+    /// The wet-bed dam break's energy budget beside the paper's Table 4, a plot of
+    /// each term, and a Δt refinement (CFL 0.5, 0.25, 0.125) at coarse.
+    Energy {
+        /// All three resolutions (coarse, medium, fine); without it, coarse only.
+        #[arg(long)]
+        full: bool,
+        /// Output folder for energy.json, energy.md and energy.png.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+    },
+    /// f32 against f64: the hydrostatic tank and the coarse dam break (energy
+    /// deviation, front position, pair interactions per second).
+    Precision {
+        /// Output folder for precision.json and precision.md.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+    },
+}
+
+fn progress(what: &str) {
+    eprintln!("verify: {what} ...");
+}
+
+fn finish<R: serde::Serialize>(out: &std::path::Path, name: &str, rep: &R, md: &str) -> ExitCode {
+    print!("{md}");
+    match report::write_report(out, name, rep, md) {
+        Ok((json, _)) => {
+            eprintln!("verify: wrote {}", json.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("verify: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn failed(e: &sphlab::run::RunError) -> ExitCode {
+    eprintln!("verify: error: {e}");
+    ExitCode::from(e.exit_code() as u8)
+}
+
+fn energy_study(full: bool, out: &std::path::Path) -> ExitCode {
+    let r = match energy::study(full, 0, progress) {
+        Ok(r) => r,
+        Err(e) => return failed(&e),
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("verify: error: cannot create {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    let plot = match energy::plot(&r, &out.join("energy.png")) {
+        Ok(()) => Some("energy.png"),
+        Err(e) => {
+            eprintln!("verify: warning: {e}");
+            None
+        }
+    };
+    finish(out, "energy", &r, &energy::markdown(&r, plot))
+}
+
+fn precision_study(out: &std::path::Path) -> ExitCode {
+    match precision::study(0, progress) {
+        Ok(r) => finish(out, "precision", &r, &precision::markdown(&r)),
+        Err(e) => failed(&e),
+    }
 }
 
 fn main() -> ExitCode {
     match Cli::parse().study {
+        Study::Energy { full, out } => energy_study(full, &out),
+        Study::Precision { out } => precision_study(&out),
         Study::Hydrostatic { out } => {
             let mut rows = Vec::new();
             for dimension in [2, 3] {

@@ -1,0 +1,241 @@
+//! f32 against f64 on the same problems, side by side: the hydrostatic tank, and the
+//! coarse wet-bed dam break (energy deviation and bore front at the paper's times,
+//! throughput), both precisions in one process on the same threads so the speed
+//! ratio is measured, not assembled from different runs.
+//!
+//! HOOK(film): the film flow down an inclined plane (SPEC §7) at 100–900 particles
+//! belongs here too, once its study exists: add its f32/f64 rows to
+//! [`PrecisionReport::film`] in [`study`] and a section to [`markdown`]. A 1 mm film
+//! is where f32 positions are expected to hurt (see [`RoundOff`]).
+
+use crate::energy::{self, Trace, TABLE_TIMES};
+use crate::hydrostatic::{self, HydrostaticRow};
+use serde::Serialize;
+use sphlab::run::RunError;
+
+/// One time of the dam break in both precisions.
+#[derive(Clone, Debug, Serialize)]
+pub struct DamBreakRow {
+    /// Time \[s\].
+    pub time: f64,
+    /// Energy deviation in f32 \[%\].
+    pub deviation_f32_percent: f64,
+    /// Energy deviation in f64 \[%\].
+    pub deviation_f64_percent: f64,
+    /// Bore front in f32 \[m\].
+    pub front_f32: f64,
+    /// Bore front in f64 \[m\].
+    pub front_f64: f64,
+    /// `|front_f32 − front_f64|` in particle spacings.
+    pub front_difference_dx: f64,
+}
+
+/// Pair interactions per second of the two dam-break runs.
+#[derive(Clone, Debug, Serialize)]
+pub struct Throughput {
+    /// Worker threads of both runs.
+    pub threads: usize,
+    /// f32 pair interactions per second.
+    pub f32_pairs_per_second: f64,
+    /// f64 pair interactions per second.
+    pub f64_pairs_per_second: f64,
+    /// `f32 / f64`.
+    pub speed_ratio: f64,
+}
+
+/// Round-off scales of the problem, to set beside the measured differences.
+#[derive(Clone, Debug, Serialize)]
+pub struct RoundOff {
+    /// Spacing of f32 values at the tank length \[m\].
+    pub f32_position_ulp_at_tank_length: f64,
+    /// The smallest per-step displacement that matters: `1e-3 · dx` \[m\].
+    pub thousandth_of_spacing: f64,
+    /// Spacing of f32 values at ρ0 \[kg/m³\].
+    pub f32_density_ulp: f64,
+    /// The pressure that one f32 density ulp makes, `c0² ulp(ρ0)` \[Pa\].
+    pub f32_pressure_quantum: f64,
+    /// Hydrostatic pressure step over one spacing, `ρ0 g dx` \[Pa\].
+    pub pressure_per_spacing: f64,
+    /// Spacing of f32 values at a 1 mm film's size, `ulp(1e-3)` \[m\].
+    pub f32_position_ulp_at_1mm: f64,
+    /// The film's per-step displacement: peak speed `g sin α h²/(2ν)` times Δt =
+    /// 1e-4 s (SPEC §7) \[m\].
+    pub film_step_displacement: f64,
+}
+
+/// What `verify precision` reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct PrecisionReport {
+    /// The 2-D hydrostatic tank in f32 and f64.
+    pub hydrostatic: Vec<HydrostaticRow>,
+    /// The coarse dam break at the paper's times.
+    pub dam_break: Vec<DamBreakRow>,
+    /// Largest energy deviation over each run \[%\]: (f32, f64).
+    pub max_abs_deviation_percent: (f64, f64),
+    /// Throughput of the two dam-break runs.
+    pub throughput: Throughput,
+    /// Round-off scales.
+    pub round_off: RoundOff,
+    /// The film study in both precisions (HOOK(film): not yet written).
+    pub film: Option<serde_json::Value>,
+    /// The two dam-break runs.
+    pub traces: Vec<Trace>,
+}
+
+fn ulp32(x: f64) -> f64 {
+    let x = x as f32;
+    f64::from(f32::from_bits(x.to_bits() + 1) - x)
+}
+
+/// The study. `threads` worker threads for every run (0: all cores).
+///
+/// # Errors
+/// [`RunError`] when a run fails.
+pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<PrecisionReport, RunError> {
+    let mut hydro = Vec::new();
+    for precision in ["f32", "f64"] {
+        progress(&format!("hydrostatic 2-D {precision}"));
+        let case = hydrostatic::case(2, precision, &[])?;
+        hydro.push(hydrostatic::settle(&case, threads)?);
+    }
+    let mut traces = Vec::new();
+    for precision in ["f32", "f64"] {
+        progress(&format!("dam break coarse {precision}"));
+        let case = energy::case("coarse", &[("precision", &format!("\"{precision}\""))])?;
+        traces.push(energy::trace(&case, 0.005, threads)?);
+    }
+    let (t32, t64) = (&traces[0], &traces[1]);
+    let dx = t64.spacing;
+    let dam_break = TABLE_TIMES
+        .iter()
+        .filter_map(|&t| {
+            let (a, b) = (t32.at(t)?, t64.at(t)?);
+            Some(DamBreakRow {
+                time: t,
+                deviation_f32_percent: a.deviation_percent,
+                deviation_f64_percent: b.deviation_percent,
+                front_f32: a.front_x,
+                front_f64: b.front_x,
+                front_difference_dx: (a.front_x - b.front_x).abs() / dx,
+            })
+        })
+        .collect();
+    let threads_used = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let throughput = Throughput {
+        threads: threads_used,
+        f32_pairs_per_second: t32.pair_interactions_per_second,
+        f64_pairs_per_second: t64.pair_interactions_per_second,
+        speed_ratio: t32.pair_interactions_per_second / t64.pair_interactions_per_second,
+    };
+    let base = energy::case("coarse", &[])?;
+    let (g, rho0, depth) = (
+        base.fluid.gravity,
+        base.fluid.density,
+        base.reference_depth(),
+    );
+    let c0_squared = base.eos.stiffness_factor * g * depth;
+    let (film_h, film_g, film_nu) = (1e-3, 1e-4, 1e-6);
+    let round_off = RoundOff {
+        f32_position_ulp_at_tank_length: ulp32(base.geometry.tank_length()),
+        thousandth_of_spacing: 1e-3 * dx,
+        f32_density_ulp: ulp32(rho0),
+        f32_pressure_quantum: c0_squared * ulp32(rho0),
+        pressure_per_spacing: rho0 * g * dx,
+        f32_position_ulp_at_1mm: ulp32(film_h),
+        film_step_displacement: film_g * film_h * film_h / (2.0 * film_nu) * 1e-4,
+    };
+    Ok(PrecisionReport {
+        hydrostatic: hydro,
+        dam_break,
+        max_abs_deviation_percent: (t32.max_abs_deviation(), t64.max_abs_deviation()),
+        throughput,
+        round_off,
+        // HOOK(film): `Some(film rows in f32 and f64)` once the film study lands.
+        film: None,
+        traces,
+    })
+}
+
+/// The Markdown report, with the verdicts drawn from the numbers.
+pub fn markdown(r: &PrecisionReport) -> String {
+    let mut md = String::from("# f32 against f64\n\n## Hydrostatic tank (2-D)\n\n");
+    md += "| precision | p mid [Pa] | expected [Pa] | error [%] | mean speed [% sqrt(gH)] | solver s |\n|---|---|---|---|---|---|\n";
+    for h in &r.hydrostatic {
+        md += &format!(
+            "| {} | {:.3} | {:.3} | {:.4} | {:.5} | {:.1} |\n",
+            h.precision,
+            h.pressure_mid,
+            h.pressure_expected,
+            h.pressure_error_percent,
+            h.mean_speed_percent,
+            h.wall_seconds
+        );
+    }
+    if let [a, b] = &r.hydrostatic[..] {
+        md += &format!(
+            "\nThe two precisions differ by {:.3} Pa at mid-depth ({:.2e} of the pressure); \
+             the discretisation error (the distance from rho0 g (H - y)) is {:.3} Pa.\n",
+            (a.pressure_mid - b.pressure_mid).abs(),
+            (a.pressure_mid - b.pressure_mid).abs() / b.pressure_expected,
+            (b.pressure_mid - b.pressure_expected).abs()
+        );
+    }
+    md += "\n## Coarse dam break (1.0 m tank)\n\n| t [s] | deviation f32 [%] | deviation f64 [%] | front f32 [m] | front f64 [m] | front difference [dx] |\n|---|---|---|---|---|---|\n";
+    for row in &r.dam_break {
+        md += &format!(
+            "| {} | {:+.5} | {:+.5} | {:.4} | {:.4} | {:.2} |\n",
+            row.time,
+            row.deviation_f32_percent,
+            row.deviation_f64_percent,
+            row.front_f32,
+            row.front_f64,
+            row.front_difference_dx
+        );
+    }
+    let worst_front = r
+        .dam_break
+        .iter()
+        .map(|d| d.front_difference_dx)
+        .fold(0.0, f64::max);
+    let t = &r.throughput;
+    md += &format!(
+        "\nLargest |deviation| over the run: f32 {:.5} %, f64 {:.5} %. Fronts agree within \
+         {:.2} spacings.\n\n## Throughput (same process, {} threads)\n\n\
+         | precision | pair interactions per second |\n|---|---|\n\
+         | f32 | {:.3e} |\n| f64 | {:.3e} |\n\nSpeed ratio f32/f64: **{:.2}**.\n",
+        r.max_abs_deviation_percent.0,
+        r.max_abs_deviation_percent.1,
+        worst_front,
+        t.threads,
+        t.f32_pairs_per_second,
+        t.f64_pairs_per_second,
+        t.speed_ratio
+    );
+    let o = &r.round_off;
+    md += &format!(
+        "\n## Round-off scales\n\n\
+         - Positions: an f32 ulp at the tank length is {:.2e} m, {:.1e} of the spacing \
+         (a thousandth of the spacing is {:.2e} m).\n\
+         - Density: an f32 ulp at rho0 is {:.2e} kg/m³, which the Tait equation turns \
+         into {:.3} Pa, against {:.1} Pa of hydrostatic pressure per spacing.\n\
+         - A 1 mm film: an f32 ulp at 1 mm is {:.2e} m, while a film particle moves \
+         {:.2e} m per 1e-4 s step at the peak speed: each step rounds its displacement \
+         by up to {:.1} %.\n",
+        o.f32_position_ulp_at_tank_length,
+        o.f32_position_ulp_at_tank_length / o.thousandth_of_spacing * 1e-3,
+        o.thousandth_of_spacing,
+        o.f32_density_ulp,
+        o.f32_pressure_quantum,
+        o.pressure_per_spacing,
+        o.f32_position_ulp_at_1mm,
+        o.film_step_displacement,
+        50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement
+    );
+    md += "\n## Film flow\n\nHOOK(film): not yet run in both precisions; the film study \
+           is being written separately and plugs in here.\n";
+    md
+}
