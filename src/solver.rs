@@ -510,8 +510,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         if track {
                             // What a reflection gave the particle, and how far a wrap
                             // moved it along the body force (per unit mass).
-                            let reflected = (vh.norm_squared() - vh0.norm_squared())
-                                * T::lit(0.5)
+                            let reflected = (vh.norm_squared() - vh0.norm_squared()) * T::lit(0.5)
                                 - force.dot(&(x1 - x0));
                             let wrapped = force.dot(&(*x - x1));
                             *event = [reflected, wrapped];
@@ -614,9 +613,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// particles' ids so that reordering cannot change its bits.
     pub fn fluid_mass(&self) -> f64 {
         let p = &self.particles;
-        let mut by_id: Vec<(u32, f64)> = (0..p.n_fluid)
-            .map(|i| (p.id[i], p.m[i].to_f64()))
-            .collect();
+        let mut by_id: Vec<(u32, f64)> =
+            (0..p.n_fluid).map(|i| (p.id[i], p.m[i].to_f64())).collect();
         by_id.sort_unstable_by_key(|&(id, _)| id);
         by_id.iter().map(|&(_, m)| m).sum()
     }

@@ -32,8 +32,15 @@ pub const PAPER_TABLE_4: [(usize, [f64; 6]); 3] = [
 /// The resolution presets in the order of [`PAPER_TABLE_4`].
 pub const PRESETS: [&str; 3] = ["coarse", "medium", "fine"];
 
-/// The CFL numbers of the Δt refinement.
-pub const REFINEMENT_CFL: [f64; 3] = [0.5, 0.25, 0.125];
+/// The CFL numbers of the Δt refinement: the issue's 0.5, 0.25, 0.125, and 0.125 √2
+/// so that the stable range (0.5 is not, see [`STABLE_DEVIATION_PERCENT`]) has three
+/// points to fit.
+pub const REFINEMENT_CFL: [f64; 4] = [0.5, 0.25, 0.176_776_695_296_636_9, 0.125];
+
+/// A refinement run whose `|deviation|` ever exceeds this \[%\] counts as unstable
+/// and is left out of the stable fit: time-stepping error that grows without bound,
+/// not the Δt^p error the fit measures.
+pub const STABLE_DEVIATION_PERCENT: f64 = 1.0;
 
 /// The shipped wet-bed dam break in the paper's 1.0 m tank at `preset`, without
 /// output, with further `--set`-style overrides (applied last).
@@ -48,7 +55,11 @@ pub fn case(preset: &str, overrides: &[(&str, &str)]) -> Result<Case, CaseError>
         ("output.vtk".to_owned(), "false".to_owned()),
         ("output.png".to_owned(), "false".to_owned()),
     ];
-    all.extend(overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    all.extend(
+        overrides
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string())),
+    );
     Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &all)
 }
 
@@ -226,6 +237,8 @@ pub struct RefinementRun {
     pub deviation_percent: Vec<f64>,
     /// Largest `|deviation|` over the run's samples \[%\].
     pub max_abs_deviation_percent: f64,
+    /// Whether that stays below [`STABLE_DEVIATION_PERCENT`].
+    pub stable: bool,
 }
 
 /// The Δt refinement at one resolution.
@@ -239,9 +252,9 @@ pub struct DtRefinement {
     pub times: Vec<f64>,
     /// One entry per CFL number, largest first.
     pub runs: Vec<RefinementRun>,
-    /// `|deviation| ≈ C · CFL^p` fitted to the largest deviation over each run.
+    /// `|deviation| ≈ C · CFL^p` fitted to the largest deviation over each stable run.
     pub order_of_max: Option<OrderFit>,
-    /// The same fit at each of `times`.
+    /// The same fit at each of `times`, stable runs only.
     pub order_at_times: Vec<Option<OrderFit>>,
 }
 
@@ -311,7 +324,11 @@ pub fn refinement_of(traces: &[Trace]) -> DtRefinement {
         .iter()
         .map(|t| t.samples.last().map_or(0.0, |s| s.time))
         .fold(f64::INFINITY, f64::min);
-    let times: Vec<f64> = TABLE_TIMES.iter().copied().filter(|&t| t <= end + 1e-9).collect();
+    let times: Vec<f64> = TABLE_TIMES
+        .iter()
+        .copied()
+        .filter(|&t| t <= end + 1e-9)
+        .collect();
     let runs: Vec<RefinementRun> = traces
         .iter()
         .map(|tr| RefinementRun {
@@ -322,10 +339,12 @@ pub fn refinement_of(traces: &[Trace]) -> DtRefinement {
                 .map(|&t| tr.at(t).map_or(f64::NAN, |s| s.deviation_percent))
                 .collect(),
             max_abs_deviation_percent: tr.max_abs_deviation(),
+            stable: tr.max_abs_deviation() < STABLE_DEVIATION_PERCENT,
         })
         .collect();
+    let stable: Vec<&RefinementRun> = runs.iter().filter(|r| r.stable).collect();
     let order_of_max = fit_order(
-        &runs
+        &stable
             .iter()
             .map(|r| (r.cfl, r.max_abs_deviation_percent))
             .collect::<Vec<_>>(),
@@ -333,7 +352,7 @@ pub fn refinement_of(traces: &[Trace]) -> DtRefinement {
     let order_at_times = (0..times.len())
         .map(|k| {
             fit_order(
-                &runs
+                &stable
                     .iter()
                     .map(|r| (r.cfl, r.deviation_percent[k].abs()))
                     .collect::<Vec<_>>(),
@@ -342,7 +361,9 @@ pub fn refinement_of(traces: &[Trace]) -> DtRefinement {
         .collect();
     DtRefinement {
         preset: traces.first().map_or(String::new(), |t| t.preset.clone()),
-        precision: traces.first().map_or(String::new(), |t| t.precision.clone()),
+        precision: traces
+            .first()
+            .map_or(String::new(), |t| t.precision.clone()),
         times,
         runs,
         order_of_max,
@@ -480,22 +501,25 @@ pub fn markdown(r: &EnergyReport, plot: Option<&str>) -> String {
     md += "\n";
     for run in &d.runs {
         md += &format!(
-            "| {} | {} | {:.5} |",
-            run.cfl, run.steps, run.max_abs_deviation_percent
+            "| {:.4}{} | {} | {:.5} |",
+            run.cfl,
+            if run.stable { "" } else { " (unstable)" },
+            run.steps,
+            run.max_abs_deviation_percent
         );
         for v in &run.deviation_percent {
             md += &format!(" {v:+.5} |");
         }
         md += "\n";
     }
-    md += &format!(
-        "| observed order | | {} |",
-        fmt_order(&d.order_of_max)
-    );
+    md += &format!("| observed order | | {} |", fmt_order(&d.order_of_max));
     for fit in &d.order_at_times {
         md += &format!(" {} |", fmt_order(fit));
     }
-    md += "\n\nOrder: least-squares slope of log |deviation| against log CFL (Δt ∝ CFL).\n\n";
+    md += &format!(
+        "\n\nOrder: least-squares slope of log |deviation| against log CFL (Δt ∝ CFL), over \
+         the stable runs (|deviation| below {STABLE_DEVIATION_PERCENT} % throughout).\n\n"
+    );
     md += "## Runs\n\n| precision | resolution | alpha | CFL | fluid particles | steps | solver s | mass conserved | leaked |\n|---|---|---|---|---|---|---|---|---|\n";
     for t in &r.traces {
         md += &format!(
@@ -548,9 +572,10 @@ fn terms_panel(t: &Trace) -> crate::plot::Panel {
             term("thermal", &|e| e.thermal),
             term("Lennard-Jones", &|e| e.lennard_jones),
             term("wall work on the fluid", &|e| e.wall_work),
-            term("total (kinetic + potential + thermal + LJ - wall work)", &|e| {
-                e.total()
-            }),
+            term(
+                "total (kinetic + potential + thermal + LJ - wall work)",
+                &|e| e.total(),
+            ),
         ],
     }
 }

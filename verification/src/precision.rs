@@ -11,7 +11,10 @@
 use crate::energy::{self, Trace, TABLE_TIMES};
 use crate::hydrostatic::{self, HydrostaticRow};
 use serde::Serialize;
-use sphlab::run::RunError;
+use sphlab::boundary::Morris1997;
+use sphlab::kernel::CubicSpline;
+use sphlab::run::{build_solver, RunError};
+use sphlab::solver::PaperSolver;
 
 /// One time of the dam break in both precisions.
 #[derive(Clone, Debug, Serialize)]
@@ -28,13 +31,22 @@ pub struct DamBreakRow {
     pub front_f64: f64,
     /// `|front_f32 − front_f64|` in particle spacings.
     pub front_difference_dx: f64,
+    /// The same between f64 and an f64 twin whose Courant number differs by one
+    /// part in a million: how far the flow itself amplifies a tiny perturbation.
+    pub front_difference_f64_twin_dx: f64,
 }
 
-/// Pair interactions per second of the two dam-break runs.
+/// Pair interactions per second of f32 and f64, measured side by side: the coarse dam
+/// break stepped in alternating blocks of steps in each precision, in one process on
+/// pools of the same size, so that whatever else the machine does falls on both.
 #[derive(Clone, Debug, Serialize)]
 pub struct Throughput {
     /// Worker threads of both runs.
     pub threads: usize,
+    /// Steps per block.
+    pub block_steps: u64,
+    /// Blocks per precision.
+    pub blocks: usize,
     /// f32 pair interactions per second.
     pub f32_pairs_per_second: f64,
     /// f64 pair interactions per second.
@@ -82,6 +94,66 @@ pub struct PrecisionReport {
     pub traces: Vec<Trace>,
 }
 
+struct Timed<T: sphlab::Real> {
+    solver: PaperSolver<T, 2>,
+    seconds: f64,
+}
+
+impl<T: sphlab::Real> Timed<T> {
+    fn new(case: &sphlab::case::Case, threads: usize) -> Result<Self, RunError> {
+        let (solver, _) = build_solver::<T, 2, CubicSpline, Morris1997>(case, threads)?;
+        Ok(Self {
+            solver,
+            seconds: 0.0,
+        })
+    }
+
+    fn block(&mut self, steps: u64, end: f64) -> Result<(), RunError> {
+        let started = std::time::Instant::now();
+        self.solver.in_pool(|s| {
+            for _ in 0..steps {
+                if s.time >= end - 1e-12 {
+                    break;
+                }
+                s.step(end)?;
+            }
+            Ok::<(), sphlab::solver::StepError>(())
+        })?;
+        self.seconds += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn pairs_per_second(&self) -> f64 {
+        self.solver.pair_interactions as f64 / self.seconds.max(1e-9)
+    }
+}
+
+/// Throughput of the coarse dam break (the paper's 1.0 m tank, shipped case) in f32
+/// and f64, stepped in `blocks` alternating blocks of `block_steps` steps each.
+///
+/// # Errors
+/// [`RunError`] when a run fails.
+pub fn throughput(threads: usize, blocks: usize, block_steps: u64) -> Result<Throughput, RunError> {
+    let case32 = energy::case("coarse", &[("precision", "\"f32\"")])?;
+    let case64 = energy::case("coarse", &[("precision", "\"f64\"")])?;
+    let mut single = Timed::<f32>::new(&case32, threads)?;
+    let mut double = Timed::<f64>::new(&case64, threads)?;
+    let end = case64.time.end;
+    for _ in 0..blocks {
+        single.block(block_steps, end)?;
+        double.block(block_steps, end)?;
+    }
+    let (a, b) = (single.pairs_per_second(), double.pairs_per_second());
+    Ok(Throughput {
+        threads: double.solver.threads(),
+        block_steps,
+        blocks,
+        f32_pairs_per_second: a,
+        f64_pairs_per_second: b,
+        speed_ratio: a / b,
+    })
+}
+
 fn ulp32(x: f64) -> f64 {
     let x = x as f32;
     f64::from(f32::from_bits(x.to_bits() + 1) - x)
@@ -104,12 +176,15 @@ pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<Precision
         let case = energy::case("coarse", &[("precision", &format!("\"{precision}\""))])?;
         traces.push(energy::trace(&case, 0.005, threads)?);
     }
-    let (t32, t64) = (&traces[0], &traces[1]);
+    progress("dam break coarse f64, CFL perturbed by 1e-6");
+    let twin_case = energy::case("coarse", &[("time.cfl", "0.25000025")])?;
+    traces.push(energy::trace(&twin_case, 0.005, threads)?);
+    let (t32, t64, twin) = (&traces[0], &traces[1], &traces[2]);
     let dx = t64.spacing;
     let dam_break = TABLE_TIMES
         .iter()
         .filter_map(|&t| {
-            let (a, b) = (t32.at(t)?, t64.at(t)?);
+            let (a, b, c) = (t32.at(t)?, t64.at(t)?, twin.at(t)?);
             Some(DamBreakRow {
                 time: t,
                 deviation_f32_percent: a.deviation_percent,
@@ -117,20 +192,12 @@ pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<Precision
                 front_f32: a.front_x,
                 front_f64: b.front_x,
                 front_difference_dx: (a.front_x - b.front_x).abs() / dx,
+                front_difference_f64_twin_dx: (c.front_x - b.front_x).abs() / dx,
             })
         })
         .collect();
-    let threads_used = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
-    let throughput = Throughput {
-        threads: threads_used,
-        f32_pairs_per_second: t32.pair_interactions_per_second,
-        f64_pairs_per_second: t64.pair_interactions_per_second,
-        speed_ratio: t32.pair_interactions_per_second / t64.pair_interactions_per_second,
-    };
+    progress("throughput f32 / f64, alternating blocks");
+    let throughput = throughput(threads, 20, 100)?;
     let base = energy::case("coarse", &[])?;
     let (g, rho0, depth) = (
         base.fluid.gravity,
@@ -175,27 +242,41 @@ pub fn markdown(r: &PrecisionReport) -> String {
             h.wall_seconds
         );
     }
+    let mut hydro_gap = f64::NAN;
     if let [a, b] = &r.hydrostatic[..] {
-        md += &format!(
-            "\nThe two precisions differ by {:.3} Pa at mid-depth ({:.2e} of the pressure); \
-             the discretisation error (the distance from rho0 g (H - y)) is {:.3} Pa.\n",
-            (a.pressure_mid - b.pressure_mid).abs(),
-            (a.pressure_mid - b.pressure_mid).abs() / b.pressure_expected,
-            (b.pressure_mid - b.pressure_expected).abs()
+        let (ea, eb) = (
+            a.pressure_mid - a.pressure_expected,
+            b.pressure_mid - b.pressure_expected,
         );
+        md += &format!(
+            "\nThe band average picks slightly different particles in the two runs (the \
+             expected pressures differ by {:.2} Pa), so compare the errors: f32 {:+.3} Pa, \
+             f64 {:+.3} Pa. They differ by {:.3} Pa, {:.0} % of the discretisation error \
+             itself.\n",
+            (a.pressure_expected - b.pressure_expected).abs(),
+            ea,
+            eb,
+            (ea - eb).abs(),
+            100.0 * (ea - eb).abs() / eb.abs().max(1e-300)
+        );
+        hydro_gap = (ea - eb).abs();
     }
-    md += "\n## Coarse dam break (1.0 m tank)\n\n| t [s] | deviation f32 [%] | deviation f64 [%] | front f32 [m] | front f64 [m] | front difference [dx] |\n|---|---|---|---|---|---|\n";
+    md += "\n## Coarse dam break (1.0 m tank)\n\n| t [s] | deviation f32 [%] | deviation f64 [%] | front f32 [m] | front f64 [m] | front f32 − f64 [dx] | front f64 twin − f64 [dx] |\n|---|---|---|---|---|---|---|\n";
     for row in &r.dam_break {
         md += &format!(
-            "| {} | {:+.5} | {:+.5} | {:.4} | {:.4} | {:.2} |\n",
+            "| {} | {:+.5} | {:+.5} | {:.4} | {:.4} | {:.2} | {:.2} |\n",
             row.time,
             row.deviation_f32_percent,
             row.deviation_f64_percent,
             row.front_f32,
             row.front_f64,
-            row.front_difference_dx
+            row.front_difference_dx,
+            row.front_difference_f64_twin_dx
         );
     }
+    md += "\nThe f64 twin runs with the Courant number changed by one part in a million: \
+           where the f32 − f64 difference is no larger than the twin's, it is the flow's own \
+           sensitivity (the breaking jet's tip is a single particle), not round-off.\n";
     let worst_front = r
         .dam_break
         .iter()
@@ -204,15 +285,20 @@ pub fn markdown(r: &PrecisionReport) -> String {
     let t = &r.throughput;
     md += &format!(
         "\nLargest |deviation| over the run: f32 {:.5} %, f64 {:.5} %. Fronts agree within \
-         {:.2} spacings.\n\n## Throughput (same process, {} threads)\n\n\
-         | precision | pair interactions per second |\n|---|---|\n\
-         | f32 | {:.3e} |\n| f64 | {:.3e} |\n\nSpeed ratio f32/f64: **{:.2}**.\n",
+         {:.2} spacings.\n\n## Throughput (one process, {} threads, {} alternating blocks \
+         of {} steps per precision)\n\n\
+         | precision | pair interactions per second | whole run above [pairs/s] |\n|---|---|---|\n\
+         | f32 | {:.3e} | {:.3e} |\n| f64 | {:.3e} | {:.3e} |\n\nSpeed ratio f32/f64: **{:.2}**.\n",
         r.max_abs_deviation_percent.0,
         r.max_abs_deviation_percent.1,
         worst_front,
         t.threads,
+        t.blocks,
+        t.block_steps,
         t.f32_pairs_per_second,
+        r.traces[0].pair_interactions_per_second,
         t.f64_pairs_per_second,
+        r.traces[1].pair_interactions_per_second,
         t.speed_ratio
     );
     let o = &r.round_off;
@@ -237,5 +323,29 @@ pub fn markdown(r: &PrecisionReport) -> String {
     );
     md += "\n## Film flow\n\nHOOK(film): not yet run in both precisions; the film study \
            is being written separately and plugs in here.\n";
+    let worst_twin = r
+        .dam_break
+        .iter()
+        .map(|d| d.front_difference_f64_twin_dx)
+        .fold(0.0, f64::max);
+    md += &format!(
+        "\n## Mixed precision\n\nNot offered for these problems: f32 reaches the same \
+         energy deviation (largest {:.5} % against {:.5} %), the same bore front (within \
+         {:.2} spacings, where a one-in-a-million change of the f64 step gives {:.2}) and \
+         a hydrostatic pressure error {:.2} Pa from f64's, so f64 positions would buy \
+         nothing that can be measured here, and f32 itself is only {:.2} times as fast. Positions are \
+         where f32 would fail first: in the dam break an f32 ulp is {:.1e} of a spacing, \
+         but in a 1 mm film each step's displacement is rounded by up to {:.1} %. The \
+         film study's f32/f64 rows (HOOK(film)) decide whether a mixed mode (f64 \
+         positions, f32 the rest) is needed.\n",
+        r.max_abs_deviation_percent.0,
+        r.max_abs_deviation_percent.1,
+        worst_front,
+        worst_twin,
+        hydro_gap,
+        r.throughput.speed_ratio,
+        o.f32_position_ulp_at_tank_length / (o.thousandth_of_spacing * 1e3),
+        50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement
+    );
     md
 }
