@@ -597,21 +597,30 @@ pub fn plot(r: &EnergyReport, path: &std::path::Path) -> Result<(), crate::plot:
             panels.push(terms_panel(t));
         }
     }
-    panels.push(crate::plot::Panel {
-        title: "Deviation of total energy from its initial value".into(),
-        y_label: "deviation [%]".into(),
-        series: r
-            .traces
+    let deviation = |t: &Trace| crate::plot::Series {
+        name: label(t),
+        points: t
+            .samples
             .iter()
-            .map(|t| crate::plot::Series {
-                name: label(t),
-                points: t
-                    .samples
-                    .iter()
-                    .map(|s| (s.time, s.deviation_percent))
-                    .collect(),
-            })
+            .map(|s| (s.time, s.deviation_percent))
             .collect(),
-    });
+    };
+    // Unstable runs get their own panel, so they do not flatten the others to zero.
+    let (stable, unstable): (Vec<&Trace>, Vec<&Trace>) = r
+        .traces
+        .iter()
+        .partition(|t| t.max_abs_deviation() < STABLE_DEVIATION_PERCENT);
+    for (runs, title) in [
+        (stable, "Deviation of total energy from its initial value"),
+        (unstable, "Deviation of total energy: unstable runs"),
+    ] {
+        if !runs.is_empty() {
+            panels.push(crate::plot::Panel {
+                title: title.into(),
+                y_label: "deviation [%]".into(),
+                series: runs.into_iter().map(deviation).collect(),
+            });
+        }
+    }
     crate::plot::line_panels(path, "t [s]", &panels)
 }
