@@ -6,15 +6,19 @@
 //! number.
 //!
 //! Studies so far: [`hydrostatic`] (water at rest in a tank, 2-D and 3-D, f32 and
-//! f64), [`film`] (the paper's convergence study on a film down an inclined plane)
-//! and [`channel`] (start-up of Poiseuille and Couette flow), against the series of
-//! [`analytic`]. The convergence, energy, precision and experiment studies build on these
-//! pieces: [`order::fit_order`] fits an observed order of convergence and
-//! [`report`] writes the files.
+//! f64), [`film`] (the paper's convergence study on a film down an inclined plane),
+//! [`channel`] (start-up of Poiseuille and Couette flow) against the series of
+//! [`analytic`], [`energy`] (the dam break's energy budget beside the paper's
+//! Table 4, and its Δt refinement) and [`precision`] (f32 against f64). They share
+//! [`order::fit_order`], which fits an observed order of convergence, [`report`],
+//! which writes the files, and [`plot`], which draws line plots.
 
 pub mod analytic;
 pub mod channel;
+pub mod energy;
 pub mod film;
 pub mod hydrostatic;
 pub mod order;
+pub mod plot;
+pub mod precision;
 pub mod report;
