@@ -68,6 +68,7 @@ pub mod real;
 pub mod run;
 pub mod scene;
 pub mod solver;
+pub mod surface;
 pub mod viscosity;
 
 pub use real::Real;

@@ -26,8 +26,12 @@ pub struct Particles<T: Real, const D: usize> {
     pub p: Vec<T>,
     /// Sound speed \[m/s\], from the equation of state.
     pub c: Vec<T>,
-    /// Smoothing length `h` \[m\].
+    /// Smoothing length `h` \[m\]: `h0`, or `k · h0` for a free-surface particle
+    /// under the surface treatment ([`crate::surface::SurfaceTreatment`]).
     pub h: Vec<T>,
+    /// Base smoothing length `h0` \[m\], the `h` the particle was created with; the
+    /// radius of its circle (sphere) in free-surface detection.
+    pub h0: Vec<T>,
     /// Mass \[kg\] (per unit length in 2-D).
     pub m: Vec<T>,
     /// Wall index for boundary particles, [`FLUID`] for fluid ones.
@@ -48,6 +52,9 @@ pub struct Particles<T: Real, const D: usize> {
     pub strain: Vec<Tensor<T, D>>,
     /// Whether a fluid particle has ever left the tank.
     pub leaked: Vec<bool>,
+    /// Whether a fluid particle was on the free surface at the latest detection
+    /// (always `false` for boundary particles and when detection is off).
+    pub surface: Vec<bool>,
 }
 
 /// A particle to add to a store: initial position, velocity, density, mass, h.
@@ -95,6 +102,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
         s.dv = vec![Vector::zeros(); n];
         s.strain = vec![Tensor::zeros(); n];
         s.leaked = vec![false; n];
+        s.h0 = s.h.clone();
+        s.surface = vec![false; n];
         s
     }
 
@@ -140,6 +149,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
         permute_in_place(&mut self.dv, order, done);
         permute_in_place(&mut self.strain, order, done);
         permute_in_place(&mut self.leaked, order, done);
+        permute_in_place(&mut self.h0, order, done);
+        permute_in_place(&mut self.surface, order, done);
     }
 }
 

@@ -12,6 +12,7 @@ use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, V
 use crate::physics::{ArtificialViscosity, Physics};
 use crate::scene::{Gate, TankLayout};
 use crate::solver::{Parallelism, Solver, StepError, TimeStepping};
+use crate::surface::SurfaceTreatment;
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -149,6 +150,8 @@ pub struct RunSummary {
     pub gate_stuck_particles: Option<usize>,
     /// Largest x reached by the bore front \[m\] (dam break).
     pub front_x: f64,
+    /// Fluid particles flagged as free surface at the end (0 without detection).
+    pub surface_particles: usize,
     /// VTK frames written.
     pub frames: usize,
     /// PNG pictures written, relative to the output folder.
@@ -344,6 +347,11 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let walls = scene.walls.clone();
     let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
     solver.container = Some(scene.container);
+    solver.surface = SurfaceTreatment {
+        detect: case.surface.detect,
+        h_factor: T::lit(case.surface.h_factor),
+        every: case.surface.every,
+    };
     Ok((solver, scene))
 }
 
@@ -374,6 +382,10 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             ("h".into(), field(&p.h)),
             ("kind".into(), kind),
             ("id".into(), p.id.iter().map(|&i| f64::from(i)).collect()),
+            (
+                "surface".into(),
+                p.surface.iter().map(|&s| f64::from(u8::from(s))).collect(),
+            ),
         ],
     }
 }
@@ -446,7 +458,7 @@ pub fn stuck_to_gate<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         .collect()
 }
 
-const CSV_COLUMNS: [&str; 10] = [
+const CSV_COLUMNS: [&str; 11] = [
     "time",
     "dt",
     "steps",
@@ -457,6 +469,7 @@ const CSV_COLUMNS: [&str; 10] = [
     "mean_speed",
     "max_density_deviation",
     "front_x",
+    "surface_particles",
 ];
 
 fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
@@ -540,6 +553,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
                 d.mean_speed,
                 d.max_density_deviation,
                 d.front_x,
+                solver.surface_particles() as f64,
             ])?;
         }
         if frame_due {
@@ -552,7 +566,14 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             let style = PictureStyle {
                 width_px: 1600,
                 bounds: picture_bounds,
-                title: format!("{}: t = {:.3} s", case.name, solver.time),
+                title: if solver.surface.detect {
+                    format!(
+                        "{}: t = {:.3} s (red: free-surface particles)",
+                        case.name, solver.time
+                    )
+                } else {
+                    format!("{}: t = {:.3} s", case.name, solver.time)
+                },
                 max_speed: Some(max_speed_scale),
             };
             output::render_particles(&out.join(&name), &frame_of(solver), &is_boundary, &style)?;
@@ -653,6 +674,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         kinetic_energy: d.kinetic,
         mean_speed: d.mean_speed,
         front_x: d.front_x,
+        surface_particles: solver.surface_particles(),
         gate_stuck_particles: gate_check.map(|g| g.worst),
         frames,
         pictures,

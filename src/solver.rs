@@ -6,6 +6,7 @@ use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity};
 use crate::particles::Particles;
 use crate::physics::{self, Fields, Physics};
+use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
 use rayon::prelude::*;
@@ -123,6 +124,12 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// Particles are reordered by cell every this many steps (0: never), so that
     /// neighbours sit close together in memory.
     pub reorder_every: u64,
+    /// Free-surface detection and treatment (SPEC §7); off by default. See
+    /// [`Solver::evaluate_rates`] for when flags, pressure and `h` change.
+    pub surface: SurfaceTreatment<T>,
+    detector: Dilts2000<T, D>,
+    fresh_surface: Vec<bool>,
+    surface_active: bool,
     order: Vec<u32>,
     done: Vec<bool>,
     dt_prev: T,
@@ -162,6 +169,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             pair_interactions: 0,
             last_dt: (0.0, StepLimit::Courant),
             reorder_every: 25,
+            surface: SurfaceTreatment::default(),
+            detector: Dilts2000::new(),
+            fresh_surface: Vec::new(),
+            surface_active: false,
             order: Vec::new(),
             done: Vec::new(),
             dt_prev: T::zero(),
@@ -191,7 +202,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let eos = self.physics.eos;
         let p = &mut self.particles;
         let n_fluid = p.n_fluid;
+        let zero_surface = self.surface_active;
         let (x, rho, pressure, sound) = (&p.x, &mut p.rho, &mut p.p, &mut p.c);
+        let surface = &p.surface;
         self.par.install(|| {
             rho.par_iter_mut()
                 .zip(pressure.par_iter_mut())
@@ -205,11 +218,90 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     }
                     let b = eos.stiffness_at(x[i][1]);
                     (*p_i, *c_i) = eos.pressure_and_sound_speed(*rho, b);
+                    if zero_surface && surface[i] {
+                        *p_i = T::zero();
+                    }
                 });
         });
     }
 
+    /// Flags the free surface (Dilts 2000) from the current neighbour lists, with the
+    /// base smoothing lengths as radii, and gives every fluid particle whose flag
+    /// changed its new pressure: 0 on the surface, the equation of state's off it.
+    fn detect_surface(&mut self) {
+        let Self {
+            particles: p,
+            neighbours,
+            periodic,
+            walls,
+            par,
+            detector,
+            fresh_surface: fresh,
+            physics,
+            ..
+        } = self;
+        fresh.resize(p.len(), false);
+        let input = SurfaceInput {
+            n_fluid: p.n_fluid,
+            x: &p.x,
+            radius: &p.h0,
+            walls,
+            walls_cover: !B::HAS_PARTICLES,
+            periodic,
+        };
+        let lists = &neighbours.chunks;
+        let eos = physics.eos;
+        par.install(|| {
+            detector.detect(&input, lists, fresh);
+            let (x, rho) = (&p.x, &p.rho);
+            p.p.par_iter_mut()
+                .zip(p.surface.par_iter_mut())
+                .zip(fresh.par_iter())
+                .enumerate()
+                .for_each(|(i, ((p_i, flag), &now))| {
+                    if *flag != now {
+                        *flag = now;
+                        *p_i = if now {
+                            T::zero()
+                        } else {
+                            eos.pressure_and_sound_speed(rho[i], eos.stiffness_at(x[i][1]))
+                                .0
+                        };
+                    }
+                });
+        });
+    }
+
+    /// `h = k h0` for fluid particles flagged as surface, `h0` for the others.
+    fn apply_surface_smoothing_lengths(&mut self) {
+        let k = self.surface.h_factor;
+        let p = &mut self.particles;
+        let n_fluid = p.n_fluid;
+        let (h, h0, surface) = (&mut p.h[..n_fluid], &p.h0, &p.surface);
+        self.par.install(|| {
+            h.par_iter_mut().enumerate().for_each(|(i, h_i)| {
+                *h_i = if surface[i] { k * h0[i] } else { h0[i] };
+            });
+        });
+    }
+
+    /// Fluid particles flagged as free surface at the latest detection (0 when
+    /// detection is off).
+    pub fn surface_particles(&self) -> usize {
+        let p = &self.particles;
+        p.surface[..p.n_fluid].iter().filter(|&&s| s).count()
+    }
+
     /// Evaluates `dρ/dt`, the strain rate and `dv/dt` at the current state.
+    ///
+    /// With the surface treatment on ([`Solver::surface`]), the free surface is
+    /// detected right after the neighbour lists are rebuilt, from those lists (on the
+    /// first call, and then every `surface.every` steps; the flags stay in force in
+    /// between). Surface particles get `p = 0` at once, for these rates. Their
+    /// enlarged smoothing length `h* = k h0` is applied after the rates, so it takes
+    /// effect at the next rebuild: `h` lags the flags by one step, and the lists are
+    /// always complete for the `h` the passes use. Switching the treatment off
+    /// restores `h0` and the equation-of-state pressure at the next call.
     ///
     /// # Errors
     /// [`StepError::Grid`] when the neighbour grid cannot be built.
@@ -226,10 +318,24 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| neighbours.rebuild(&p.x, &p.h, p.n_fluid, support, periodic))
             .map_err(|source| StepError::Grid { time, source })?;
         self.pair_interactions += self.neighbours.pair_count() as u64;
+        if self.surface.detect {
+            if !self.surface_active || self.surface.due(self.steps) {
+                self.surface_active = true;
+                self.detect_surface();
+            }
+        } else if self.surface_active {
+            self.surface_active = false;
+            self.particles.surface.fill(false);
+            self.apply_surface_smoothing_lengths();
+            self.update_pressure();
+        }
         match self.viscosity {
             Viscosity::Tensor => self.rates::<DeviatoricStress>(),
             Viscosity::Laplacian => self.rates::<Morris1997Laplacian>(),
             Viscosity::None => self.rates::<Inviscid>(),
+        }
+        if self.surface_active {
+            self.apply_surface_smoothing_lengths();
         }
         Ok(())
     }

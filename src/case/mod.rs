@@ -271,6 +271,8 @@ pub struct Case {
     pub walls: Walls,
     /// Time span and step control.
     pub time: Time,
+    /// Free-surface detection and treatment (SPEC §7).
+    pub surface: Surface,
     /// What a run writes.
     pub output: Output,
 }
@@ -433,6 +435,20 @@ pub struct Time {
     /// Fixed time step, s; `None` for the adaptive step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
+}
+
+/// Free-surface detection (Dilts 2000) and the treatment of surface particles:
+/// zero pressure and `h* = h_factor · h`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Surface {
+    /// Detect the free surface and treat surface particles.
+    pub detect: bool,
+    /// `k` of `h* = k h` for surface particles, in [1, 4] (the paper: 2; 1 only zeroes
+    /// the pressure).
+    pub h_factor: f64,
+    /// Detect every this many steps, >= 1.
+    pub every: u64,
 }
 
 /// What a run writes.

@@ -8,7 +8,7 @@
 
 use super::{
     ArtificialViscosity, Case, CaseError, DamBreak, Eos, Fluid, Geometry, GeometryKind,
-    Hydrostatic, Name, Output, Resolution, Time, Walls,
+    Hydrostatic, Name, Output, Resolution, Surface, Time, Walls,
 };
 use toml::{Table, Value};
 
@@ -27,6 +27,7 @@ const TOP: &[&str] = &[
     "artificial_viscosity",
     "walls",
     "time",
+    "surface",
     "output",
 ];
 const DAM_BREAK: &[&str] = &[
@@ -46,6 +47,7 @@ const EOS: &[&str] = &["gamma", "stiffness", "stiffness_factor"];
 const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
 const WALLS: &[&str] = &["lj_factor", "beta_max"];
 const TIME: &[&str] = &["end", "cfl", "dt"];
+const SURFACE: &[&str] = &["detect", "h_factor", "every"];
 const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png"];
 
 /// The paper's snapshot times (SPEC §8), s.
@@ -65,6 +67,7 @@ fn section_keys(section: &str) -> Option<Vec<&'static str>> {
         "artificial_viscosity" => ARTIFICIAL_VISCOSITY,
         "walls" => WALLS,
         "time" => TIME,
+        "surface" => SURFACE,
         "output" => OUTPUT,
         _ => return None,
     };
@@ -81,6 +84,7 @@ const fn is_section(key: &str) -> bool {
             | b"artificial_viscosity"
             | b"walls"
             | b"time"
+            | b"surface"
             | b"output"
     )
 }
@@ -415,6 +419,23 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     };
     s.finish()?;
 
+    let mut s = top.section("surface", SURFACE)?;
+    let every = s.opt_int("every")?.unwrap_or(1);
+    let surface = Surface {
+        detect: s.bool_or("detect", true)?,
+        h_factor: s.f64_or("h_factor", 2.0)?,
+        every: u64::try_from(every)
+            .ok()
+            .filter(|&n| n >= 1)
+            .ok_or_else(|| {
+                CaseError::invalid(
+                    "surface.every",
+                    format!("must be an integer >= 1 (got {every})"),
+                )
+            })?,
+    };
+    s.finish()?;
+
     let mut s = top.section("output", OUTPUT)?;
     let default_snapshots: &[f64] = if hydrostatic { &[] } else { &PAPER_SNAPSHOTS };
     let output = Output {
@@ -441,6 +462,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         artificial_viscosity,
         walls,
         time,
+        surface,
         output,
     })
 }

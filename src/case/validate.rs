@@ -102,6 +102,20 @@ impl Case {
             positive("time.dt", dt)?;
         }
 
+        let k = self.surface.h_factor;
+        check(
+            "surface.h_factor",
+            k,
+            (1.0..=4.0).contains(&k),
+            "in [1, 4] (the neighbour search grows as h_factor^D)",
+        )?;
+        if self.surface.every < 1 {
+            return Err(CaseError::invalid(
+                "surface.every",
+                format!("must be an integer >= 1 (got {})", self.surface.every),
+            ));
+        }
+
         positive("output.frame_interval", self.output.frame_interval)?;
         for (i, &s) in self.output.snapshots.iter().enumerate() {
             if !(s.is_finite() && (0.0..=t.end).contains(&s)) {

@@ -45,6 +45,8 @@ const TITLE_FONT_SIZE: u32 = 24;
 const DESC_FONT_SIZE: u32 = 18;
 const TICK_FONT_SIZE: u32 = 15;
 const BOUNDARY_GREY: RGBColor = RGBColor(150, 150, 150);
+/// Free-surface particles: a red that viridis (purple–teal–yellow) never reaches.
+const SURFACE_RED: RGBColor = RGBColor(220, 30, 40);
 
 /// Disc radius per nearest-neighbour distance. Discs on a square lattice of spacing d
 /// close the gaps once r ≥ d/√2 ≈ 0.71 d, but in a disordered (running) fluid the median
@@ -55,7 +57,8 @@ const RADIUS_PER_SPACING: f64 = 0.95;
 /// PNG picture of the particles in the x–y plane (in 3-D: projected onto x–y, y
 /// vertical), fluid coloured by speed with the viridis colour map and a labelled colour
 /// bar, boundary particles in grey, equal aspect ratio (metres), axes labelled `x [m]`,
-/// `y [m]`, title given by the caller.
+/// `y [m]`, title given by the caller. When the frame has a `surface` scalar, fluid
+/// particles where it is nonzero (the free surface) are drawn in red instead.
 ///
 /// Particles are drawn as filled discs whose radius follows the particle spacing, which
 /// is estimated from the median distance to the nearest neighbour in the projection, so
@@ -269,18 +272,22 @@ fn draw_particles<DB: DrawingBackend>(
     let radius = radius.clamp(std::f64::consts::FRAC_1_SQRT_2, 0.05 * f64::from(w));
 
     let colour_map = ViridisRGB;
+    let surface = frame.scalar("surface");
     for boundary_pass in [true, false] {
-        for ((p, v), &boundary) in frame
+        for (i, ((p, v), &boundary)) in frame
             .positions
             .iter()
             .zip(&frame.velocities)
             .zip(is_boundary)
+            .enumerate()
         {
             if boundary != boundary_pass || !(p[0].is_finite() && p[1].is_finite()) {
                 continue;
             }
             let colour = if boundary {
                 BOUNDARY_GREY
+            } else if surface.is_some_and(|s| s[i] != 0.0) {
+                SURFACE_RED
             } else {
                 let t = norm(*v) / max_speed;
                 // NaN fails the comparison and lands at the top of the scale too.

@@ -1,0 +1,595 @@
+//! Free-surface detection after Dilts (2000), and the settings of the surface
+//! treatment (SPEC §7).
+//!
+//! Dilts, G. A. (2000), "Moving least-squares particle hydrodynamics II: conservation
+//! and boundaries", Int. J. Numer. Meth. Engng 48: a fluid particle `i` lies on the
+//! free surface when part of its circle (2-D) or sphere (3-D) of radius `r_i` is not
+//! covered by the discs (balls) of radius `r_j` around its neighbours.
+//!
+//! ## Choices
+//! - **Radius.** `r_i = h0_i`, the particle's *base* smoothing length (the paper's
+//!   "radius h_i"), never the enlarged `h* = k h0` of a surface particle: a radius
+//!   that grew with the flag would feed back into the next detection. With the
+//!   kernels' support of at least `2h`, every disc that can reach particle `i`'s
+//!   circle (`|x_ij| < r_i + r_j = h0_i + h0_j`) is in its neighbour list, whatever
+//!   the current (enlarged) smoothing lengths are.
+//! - **What covers.** Fluid and boundary neighbours alike. For a boundary model without
+//!   wall particles ([`crate::boundary::Reflective`]) the wall boxes themselves cover
+//!   whatever part of the circle (sphere) lies inside them, so particles at a wall are
+//!   not flagged; models with wall particles are covered by those.
+//! - **On a lattice** of spacing `dx` with `h0 = s dx`, a neighbour at distance `d`
+//!   covers an arc of half-angle `acos(d / 2 s dx)` centred on its direction. For
+//!   `s ≥ 1/√2` the four axial neighbours leave nothing uncovered, and a particle whose
+//!   axial neighbour in some direction is missing keeps an uncovered arc around that
+//!   direction of half-width `90° − acos(1/2s)` (22.6° at `s = 1.3`, 30° at `s = 1`,
+//!   14.5° at `s = 2`): the outermost layer of a lattice body is flagged and nothing
+//!   else, for every smoothing ratio from 1 to 2 (tested in `tests/surface.rs`).
+//!
+//! ## 2-D: exact arc coverage
+//! Each neighbour's disc covers one arc of `i`'s circle (or all of it, or none). The
+//! arcs are kept as intervals of a *pseudo-angle* (the "diamond angle", a monotone,
+//! piecewise-rational function of the direction in `[0, 4)`), so the test needs square
+//! roots and divisions but no trigonometry; the union of the intervals is checked by
+//! sorting and one sweep. Gaps narrower than `sqrt(ε)` of the float type (about
+//! 3·10⁻⁴ rad in f32, 1.5·10⁻⁸ rad in f64) count as covered, so that rounding of
+//! positions cannot open a gap where two arcs meet. Interior particles usually stop
+//! early: a 64-sector bit mask collects the sectors that some arc covers completely
+//! and, once it is full, the circle is covered without any sort.
+//!
+//! ## 3-D: a fixed set of directions
+//! The sphere is sampled by [`DIRECTIONS_3D`] points on a generalised spiral
+//! (Rakhmanov, Saff & Zhou 1994), the same for every particle. A particle is on the
+//! surface when some point `x_i + r_i u_k` lies in no neighbour's ball. Every
+//! uncovered point is truly uncovered, so the approximation never flags an interior
+//! particle; it can only miss a gap that fits between the points. The spiral's
+//! covering radius is 10.3° (every direction on the sphere lies within 10.3° of one of
+//! the points), below the narrowest gap of a flat lattice face up to `s = 2` (14.5°;
+//! 22.6° at `s = 1.3`). Consecutive spiral points are neighbours on the sphere, so the
+//! ball that covered the previous point is tried first and usually covers the next.
+//!
+//! ## Cost and determinism
+//! One gather over the neighbour lists, in the lists' fixed chunks, in parallel; each
+//! particle writes only its own flag, so the result does not depend on the number of
+//! threads. Scratch space (arcs, nearby balls) is kept per chunk and reused, so
+//! steady-state detection allocates nothing.
+
+use crate::boundary::Wall;
+use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
+use crate::{Real, Vector};
+use rayon::prelude::*;
+
+/// Number of directions sampling the sphere in 3-D (covering radius 10.3°).
+pub const DIRECTIONS_3D: usize = 192;
+
+/// The surface treatment of SPEC §7: detection, zero pressure and an enlarged
+/// smoothing length `h* = h_factor · h0` for surface particles.
+///
+/// [`Default`] is off, so a [`Solver`](crate::solver::Solver) built in code behaves as
+/// before unless it is switched on; [`SurfaceTreatment::paper`] is the source paper's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceTreatment<T> {
+    /// Detect the free surface and treat surface particles.
+    pub detect: bool,
+    /// `k` of `h* = k h0` for surface particles, `≥ 1` (the paper: 2; 1 keeps h and
+    /// only zeroes the pressure).
+    pub h_factor: T,
+    /// Detect every this many steps (`≥ 1`; 0 counts as 1). In between, the flags of
+    /// the last detection stay in force.
+    pub every: u64,
+}
+
+impl<T: Real> Default for SurfaceTreatment<T> {
+    fn default() -> Self {
+        Self {
+            detect: false,
+            h_factor: T::lit(2.0),
+            every: 1,
+        }
+    }
+}
+
+impl<T: Real> SurfaceTreatment<T> {
+    /// The paper's treatment: detection every step, `h* = 2 h`.
+    pub fn paper() -> Self {
+        Self {
+            detect: true,
+            h_factor: T::lit(2.0),
+            every: 1,
+        }
+    }
+
+    /// Whether detection runs at step number `step` (counted from 0).
+    pub fn due(&self, step: u64) -> bool {
+        self.detect && step.is_multiple_of(self.every.max(1))
+    }
+}
+
+/// What detection reads.
+#[derive(Clone, Copy)]
+pub struct SurfaceInput<'a, T: Real, const D: usize> {
+    /// Fluid particles come first, `0..n_fluid`; only they are classified.
+    pub n_fluid: usize,
+    /// Positions \[m\].
+    pub x: &'a [Vector<T, D>],
+    /// Radius of each particle's circle (sphere) and disc (ball) \[m\]: the base
+    /// smoothing length `h0`.
+    pub radius: &'a [T],
+    /// Wall boxes.
+    pub walls: &'a [Wall<T, D>],
+    /// Whether the wall boxes cover (for boundary models without wall particles).
+    pub walls_cover: bool,
+    /// Periodic axes (neighbours across a seam are seen at their minimum image).
+    pub periodic: &'a Periodicity<T, D>,
+}
+
+/// Per-chunk scratch space, reused from call to call.
+#[derive(Clone, Debug, Default)]
+struct Scratch<T: Real, const D: usize> {
+    /// 2-D: covered pseudo-angle intervals `[start, end]`, none wrapping.
+    arcs: Vec<[T; 2]>,
+    /// 3-D: `x_j − x_i` and `r_j²` of the balls that reach the sphere.
+    balls: Vec<(Vector<T, D>, T)>,
+}
+
+/// The Dilts (2000) free-surface detector: exact arc coverage in 2-D, a fixed set of
+/// [`DIRECTIONS_3D`] directions in 3-D (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Dilts2000<T: Real, const D: usize> {
+    directions: Vec<Vector<T, D>>,
+    scratch: Vec<Scratch<T, D>>,
+}
+
+impl<T: Real, const D: usize> Default for Dilts2000<T, D> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Real, const D: usize> Dilts2000<T, D> {
+    /// A detector for dimension `D` (2 or 3).
+    pub fn new() -> Self {
+        sphlab_dimensions::assert_supported::<D>();
+        let directions = if D == 3 {
+            spiral_directions(DIRECTIONS_3D)
+        } else {
+            Vec::new()
+        };
+        Self {
+            directions,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The unit directions that sample the sphere (3-D; empty in 2-D).
+    pub fn directions(&self) -> &[Vector<T, D>] {
+        &self.directions
+    }
+
+    /// Classifies every particle: `surface[i]` is `true` for a fluid particle on the
+    /// free surface, `false` for an interior fluid particle and for every boundary
+    /// particle. `lists` are the neighbour lists in [`CHUNK`]s, as
+    /// [`Neighbours::chunks`](crate::neighbours::Neighbours::chunks), built with
+    /// smoothing lengths at least `radius` and a support of at least `2h`.
+    ///
+    /// Runs on the current rayon pool.
+    pub fn detect(
+        &mut self,
+        input: &SurfaceInput<'_, T, D>,
+        lists: &[ChunkNeighbours],
+        surface: &mut [bool],
+    ) {
+        if self.scratch.len() < lists.len() {
+            self.scratch.resize_with(lists.len(), Scratch::default);
+        }
+        let directions = &self.directions;
+        surface
+            .par_chunks_mut(CHUNK)
+            .zip(lists.par_iter())
+            .zip(self.scratch.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, ((flags, list), scratch))| {
+                for (k, flag) in flags.iter_mut().enumerate() {
+                    let i = c * CHUNK + k;
+                    *flag = i < input.n_fluid
+                        && if D == 2 {
+                            uncovered_arc(input, i, list.of(k), &mut scratch.arcs)
+                        } else {
+                            uncovered_direction(
+                                input,
+                                i,
+                                list.of(k),
+                                directions,
+                                &mut scratch.balls,
+                            )
+                        };
+                }
+            });
+    }
+}
+
+/// Directions on the generalised spiral of Rakhmanov, Saff & Zhou (1994): heights
+/// evenly spaced from pole to pole, each azimuth advanced by `3.6 / sqrt(n (1 − z²))`,
+/// so that consecutive points are neighbours on the sphere.
+fn spiral_directions<T: Real, const D: usize>(n: usize) -> Vec<Vector<T, D>> {
+    let mut out = Vec::with_capacity(n);
+    let mut phi: f64 = 0.0;
+    for k in 0..n {
+        let z = -1.0 + 2.0 * k as f64 / (n - 1) as f64;
+        let rho = (1.0 - z * z).max(0.0).sqrt();
+        if k == 0 || k == n - 1 {
+            phi = 0.0;
+        } else {
+            phi = (phi + 3.6 / ((n as f64).sqrt() * rho)) % std::f64::consts::TAU;
+        }
+        let u = [rho * phi.cos(), rho * phi.sin(), z];
+        out.push(Vector::from_fn(|a, _| T::lit(u[a])));
+    }
+    out
+}
+
+/// Pseudo-angle of a direction `(x, y) ≠ 0`: monotone in the polar angle, 0 along +x,
+/// 1 along +y, 2 along −x, 3 along −y, in `[0, 4)`.
+#[inline(always)]
+fn pseudo_angle<T: Real>(x: T, y: T) -> T {
+    let zero = T::zero();
+    if y >= zero {
+        if x >= zero {
+            y / (x + y)
+        } else {
+            T::one() - x / (y - x)
+        }
+    } else if x < zero {
+        T::lit(2.0) - y / (-x - y)
+    } else {
+        T::lit(3.0) + x / (x - y)
+    }
+}
+
+/// A direction with pseudo-angle `p` in `[0, 4)` (not normalised: `|x| + |y| = 1`).
+#[inline(always)]
+fn from_pseudo_angle<T: Real>(p: T) -> (T, T) {
+    let (one, two, three, four) = (T::one(), T::lit(2.0), T::lit(3.0), T::lit(4.0));
+    if p < one {
+        (one - p, p)
+    } else if p < two {
+        (one - p, two - p)
+    } else if p < three {
+        (p - three, two - p)
+    } else {
+        (p - three, p - four)
+    }
+}
+
+/// The part of a circle that a disc covers.
+enum Cover<T> {
+    /// Nothing (or one point).
+    None,
+    /// The whole circle.
+    All,
+    /// The counter-clockwise arc from pseudo-angle `.0` to `.1` (wrapping past 4 when
+    /// `.1 < .0`).
+    Arc(T, T),
+}
+
+/// The arc of the circle of radius `r_i` at the origin that the disc of radius `r_j`
+/// centred at `(dx, dy)` covers.
+#[inline(always)]
+fn disc_cover<T: Real>(dx: T, dy: T, r_i: T, r_j: T) -> Cover<T> {
+    let d2 = dx * dx + dy * dy;
+    let reach = r_i + r_j;
+    if d2 >= reach * reach {
+        return Cover::None;
+    }
+    let d = d2.sqrt();
+    if d + r_i <= r_j {
+        return Cover::All;
+    }
+    if d + r_j <= r_i {
+        return Cover::None;
+    }
+    // Half-angle α of the covered arc, by the law of cosines.
+    let cos_a = (r_i * r_i + d2 - r_j * r_j) / (T::lit(2.0) * r_i * d);
+    let sin_a = (T::one() - cos_a * cos_a).max(T::zero()).sqrt();
+    let (ex, ey) = (dx / d, dy / d);
+    let start = pseudo_angle(ex * cos_a + ey * sin_a, ey * cos_a - ex * sin_a);
+    let end = pseudo_angle(ex * cos_a - ey * sin_a, ey * cos_a + ex * sin_a);
+    Cover::Arc(start, end)
+}
+
+/// Bits of the 64 pseudo-angle sectors `[k/16, (k+1)/16)` that lie wholly inside the
+/// non-wrapping interval `[start, end]`.
+#[inline(always)]
+fn sector_bits<T: Real>(start: T, end: T) -> u64 {
+    let sixteen = T::lit(16.0);
+    let lo = (start * sixteen).ceil().to_f64().clamp(0.0, 64.0) as u32;
+    let hi = (end * sixteen).floor().to_f64().clamp(0.0, 64.0) as u32;
+    if hi <= lo {
+        return 0;
+    }
+    let width = hi - lo;
+    let ones = if width >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << width) - 1
+    };
+    ones << lo
+}
+
+/// Records the covered arc `[start, end]` (wrapping when `end < start`) in `arcs` and
+/// `mask`.
+#[inline(always)]
+fn push_arc<T: Real>(start: T, end: T, arcs: &mut Vec<[T; 2]>, mask: &mut u64) {
+    if start <= end {
+        arcs.push([start, end]);
+        *mask |= sector_bits(start, end);
+    } else {
+        let full = T::lit(4.0);
+        arcs.push([start, full]);
+        arcs.push([T::zero(), end]);
+        *mask |= sector_bits(start, full) | sector_bits(T::zero(), end);
+    }
+}
+
+/// Gaps narrower than this (in pseudo-angle, about radians) count as covered.
+#[inline(always)]
+fn gap_tolerance<T: Real>() -> T {
+    T::EPSILON.sqrt()
+}
+
+/// Whether the intervals cover all of `[0, 4)`, up to [`gap_tolerance`].
+fn arcs_cover<T: Real>(arcs: &mut [[T; 2]]) -> bool {
+    let tolerance = gap_tolerance::<T>();
+    arcs.sort_unstable_by(|a, b| a[0].partial_cmp(&b[0]).unwrap_or(std::cmp::Ordering::Equal));
+    let mut reach = T::zero();
+    for arc in arcs.iter() {
+        if arc[0] > reach + tolerance {
+            return false;
+        }
+        reach = reach.max(arc[1]);
+    }
+    reach >= T::lit(4.0) - tolerance
+}
+
+/// 2-D: whether part of particle `i`'s circle is covered by no neighbour's disc (nor,
+/// when they cover, by a wall).
+fn uncovered_arc<T: Real, const D: usize>(
+    input: &SurfaceInput<'_, T, D>,
+    i: usize,
+    neighbours: &[u32],
+    arcs: &mut Vec<[T; 2]>,
+) -> bool {
+    let x_i = input.x[i];
+    let r_i = input.radius[i];
+    arcs.clear();
+    let mut mask = 0u64;
+    for &j in neighbours {
+        let j = j as usize;
+        // x_j − x_i, the direction from i to the covering disc.
+        let x_ji = input.periodic.separation(&input.x[j], &x_i);
+        match disc_cover(x_ji[0], x_ji[1], r_i, input.radius[j]) {
+            Cover::None => {}
+            Cover::All => return false,
+            Cover::Arc(start, end) => {
+                push_arc(start, end, arcs, &mut mask);
+                if mask == u64::MAX {
+                    return false;
+                }
+            }
+        }
+    }
+    if input.walls_cover {
+        for wall in input.walls {
+            if wall.distance(&x_i) >= r_i {
+                continue;
+            }
+            if wall_arcs(&x_i, r_i, wall, arcs, &mut mask) {
+                return false;
+            }
+        }
+    }
+    mask != u64::MAX && !arcs_cover(arcs)
+}
+
+/// `true` when `x` lies in the closed box of `wall`.
+#[inline(always)]
+fn in_closed_box<T: Real, const D: usize>(wall: &Wall<T, D>, x: &Vector<T, D>) -> bool {
+    (0..D).all(|k| x[k] >= wall.lo[k] && x[k] <= wall.hi[k])
+}
+
+/// 2-D: adds to `arcs` the parts of the circle of radius `r` around `c` that lie in
+/// the closed box of `wall`; returns `true` when the box holds the whole circle.
+///
+/// The circle crosses the box's four face lines in at most eight points; between two
+/// consecutive crossings it is wholly inside or wholly outside, which its midpoint
+/// tells.
+fn wall_arcs<T: Real, const D: usize>(
+    c: &Vector<T, D>,
+    r: T,
+    wall: &Wall<T, D>,
+    arcs: &mut Vec<[T; 2]>,
+    mask: &mut u64,
+) -> bool {
+    let mut cuts = [T::zero(); 8];
+    let mut n = 0;
+    for k in 0..2 {
+        for plane in [wall.lo[k], wall.hi[k]] {
+            let off = plane - c[k];
+            if off.abs() < r {
+                let t = (r * r - off * off).sqrt();
+                for s in [t, -t] {
+                    cuts[n] = if k == 0 {
+                        pseudo_angle(off, s)
+                    } else {
+                        pseudo_angle(s, off)
+                    };
+                    n += 1;
+                }
+            }
+        }
+    }
+    let point_at = |p: T| {
+        let (ux, uy) = from_pseudo_angle(p);
+        let scale = r / (ux * ux + uy * uy).sqrt();
+        let mut x = *c;
+        x[0] += ux * scale;
+        x[1] += uy * scale;
+        x
+    };
+    if n == 0 {
+        return in_closed_box(wall, &point_at(T::zero()));
+    }
+    let cuts = &mut cuts[..n];
+    cuts.sort_unstable_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    let four = T::lit(4.0);
+    for m in 0..n {
+        let start = cuts[m];
+        let end = if m + 1 < n { cuts[m + 1] } else { cuts[0] + four };
+        let mut mid = (start + end) * T::lit(0.5);
+        if mid >= four {
+            mid -= four;
+        }
+        if in_closed_box(wall, &point_at(mid)) {
+            let end = if end >= four { end - four } else { end };
+            push_arc(start, end, arcs, mask);
+        }
+    }
+    false
+}
+
+/// 3-D (any D): whether some sample point `x_i + r_i u` of particle `i`'s sphere lies
+/// in no neighbour's ball (nor, when they cover, in a wall).
+fn uncovered_direction<T: Real, const D: usize>(
+    input: &SurfaceInput<'_, T, D>,
+    i: usize,
+    neighbours: &[u32],
+    directions: &[Vector<T, D>],
+    balls: &mut Vec<(Vector<T, D>, T)>,
+) -> bool {
+    let x_i = input.x[i];
+    let r_i = input.radius[i];
+    balls.clear();
+    for &j in neighbours {
+        let j = j as usize;
+        let x_ji = input.periodic.separation(&input.x[j], &x_i);
+        let r_j = input.radius[j];
+        let d2 = x_ji.norm_squared();
+        let reach = r_i + r_j;
+        if d2 >= reach * reach {
+            continue;
+        }
+        let d = d2.sqrt();
+        if d + r_i <= r_j {
+            return false;
+        }
+        if d + r_j > r_i {
+            balls.push((x_ji, r_j * r_j));
+        }
+    }
+    let mut last = 0;
+    'directions: for u in directions {
+        let p = u * r_i;
+        let covers = |ball: &(Vector<T, D>, T)| (p - ball.0).norm_squared() <= ball.1;
+        if balls.get(last).is_some_and(covers) {
+            continue;
+        }
+        for (b, ball) in balls.iter().enumerate() {
+            if covers(ball) {
+                last = b;
+                continue 'directions;
+            }
+        }
+        if input.walls_cover {
+            let x = x_i + p;
+            if input.walls.iter().any(|w| in_closed_box(w, &x)) {
+                continue;
+            }
+        }
+        return true;
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pseudo_angle_is_monotone_and_inverts() {
+        let mut last = -1.0;
+        for k in 0..3600 {
+            let a = f64::from(k) * std::f64::consts::TAU / 3600.0;
+            let p = pseudo_angle(a.cos(), a.sin());
+            assert!(p > last && (0.0..4.0).contains(&p), "{k}: {p} after {last}");
+            last = p;
+            let (x, y) = from_pseudo_angle(p);
+            let back = y.atan2(x).rem_euclid(std::f64::consts::TAU);
+            assert!((back - a).abs() < 1e-9 || (back - a).abs() > 6.28, "{a} {back}");
+        }
+    }
+
+    #[test]
+    fn arc_of_a_lattice_neighbour() {
+        // d = dx, r = 1.3 dx: half-angle acos(1/2.6) = 67.4° around +x.
+        let Cover::Arc(start, end) = disc_cover(1.0, 0.0, 1.3, 1.3) else {
+            panic!("expected an arc");
+        };
+        let half = (1.0_f64 / 2.6).acos();
+        let (sx, sy) = from_pseudo_angle(start);
+        let (ex, ey) = from_pseudo_angle(end);
+        assert!((sy.atan2(sx) + half).abs() < 1e-12);
+        assert!((ey.atan2(ex) - half).abs() < 1e-12);
+        assert!(matches!(disc_cover(0.1, 0.0, 1.0, 1.5), Cover::All));
+        assert!(matches!(disc_cover(0.1, 0.0, 1.5, 1.0), Cover::None));
+        assert!(matches!(disc_cover(3.0, 0.0, 1.5, 1.5), Cover::None));
+    }
+
+    #[test]
+    fn sector_bits_are_conservative() {
+        assert_eq!(sector_bits(0.0, 4.0), u64::MAX);
+        assert_eq!(sector_bits(0.01, 0.125), 0b10);
+        assert_eq!(sector_bits(0.5, 0.5), 0);
+        assert_eq!(sector_bits(3.9, 4.0), 1 << 63);
+    }
+
+    #[test]
+    fn box_covers_the_arc_inside_it() {
+        // A half-plane y <= 0 and a circle of radius 1 centred at y = 0.5: the box
+        // holds the arc below y = 0, i.e. from -150° to -30°.
+        let wall = Wall::<f64, 2> {
+            lo: Vector::from([-1e6, -1e6]),
+            hi: Vector::from([1e6, 0.0]),
+            velocity: Vector::zeros(),
+        };
+        let mut arcs = Vec::new();
+        let mut mask = 0;
+        let all = wall_arcs(&Vector::from([0.0, 0.5]), 1.0, &wall, &mut arcs, &mut mask);
+        assert!(!all);
+        assert_eq!(arcs.len(), 1);
+        let angle = |p: f64| {
+            let (x, y) = from_pseudo_angle(p);
+            y.atan2(x).to_degrees()
+        };
+        assert!((angle(arcs[0][0]) + 150.0).abs() < 1e-9, "{arcs:?}");
+        assert!((angle(arcs[0][1]) + 30.0).abs() < 1e-9, "{arcs:?}");
+        // Inside the box entirely.
+        let mut arcs = Vec::new();
+        assert!(wall_arcs(&Vector::from([0.0, -5.0]), 1.0, &wall, &mut arcs, &mut mask));
+    }
+
+    #[test]
+    fn spiral_covers_the_sphere_within_eleven_degrees() {
+        let dirs = spiral_directions::<f64, 3>(DIRECTIONS_3D);
+        assert_eq!(dirs.len(), DIRECTIONS_3D);
+        // Probe directions on a much finer spiral.
+        let probes = spiral_directions::<f64, 3>(40_000);
+        let mut worst: f64 = 0.0;
+        for q in &probes {
+            let best = dirs.iter().map(|u| u.dot(q)).fold(-1.0, f64::max);
+            worst = worst.max(best.min(1.0).acos().to_degrees());
+        }
+        assert!(worst < 11.0, "covering radius {worst}°");
+        for u in &dirs {
+            assert!((u.norm() - 1.0).abs() < 1e-12);
+        }
+    }
+}

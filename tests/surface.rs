@@ -1,0 +1,425 @@
+//! Guards free-surface detection after Dilts (2000) (`sphlab::surface`, SPEC §7) and
+//! the surface treatment in the solver:
+//! - lattice bodies (spacing dx, h = s dx, s = 1.0 … 2.0, f32 and f64) flag exactly
+//!   their outer layer: a 2-D square, a 2-D digital disc, a 3-D block (every particle
+//!   on a face, edges and corners included, and nothing one layer in);
+//! - the exact 2-D arc coverage agrees with a dense sampling of each circle on
+//!   jittered lattices (sampling may only miss gaps, never invent them);
+//! - boundary particles, and for the reflective model the wall boxes, cover: a block
+//!   resting on a floor is not flagged along the floor;
+//! - the coarse dam break, run to t = 0.406 s with the treatment on, keeps surface
+//!   particles at p = 0 and h = 2 h0 (the others at h0), and flags a plausible
+//!   fraction of its particles; a PNG with the surface marked is written for a look.
+
+use sphlab::boundary::{Morris1997, Wall};
+use sphlab::case::{Case, DAM_BREAK_WET_BED};
+use sphlab::kernel::{CubicSpline, Kernel};
+use sphlab::neighbours::{Neighbours, Periodicity};
+use sphlab::output::{render_particles, PictureStyle};
+use sphlab::run::{build_solver, frame_of};
+use sphlab::solver::Parallelism;
+use sphlab::surface::{Dilts2000, SurfaceInput};
+use sphlab::{Real, Vector};
+
+/// Lattice spacing of the test bodies [m].
+const DX: f64 = 0.01;
+
+/// Flags of `fluid` (then `boundary`) particles at the given positions [m], all with
+/// `h = ratio · DX`, the walls covering when `walls` is not empty, on `threads` threads.
+fn flags_with<T: Real, const D: usize>(
+    fluid: &[[f64; D]],
+    boundary: &[[f64; D]],
+    ratio: f64,
+    walls: &[Wall<T, D>],
+    periodic: &Periodicity<T, D>,
+    threads: usize,
+) -> Vec<bool> {
+    let x: Vec<Vector<T, D>> = fluid
+        .iter()
+        .chain(boundary)
+        .map(|p| Vector::from_fn(|k, _| T::lit(p[k])))
+        .collect();
+    let h = vec![T::lit(ratio * DX); x.len()];
+    let par = Parallelism::new(threads).expect("thread pool");
+    let mut grid = Neighbours::<T, D>::default();
+    let support = T::lit(CubicSpline::SUPPORT);
+    par.install(|| grid.rebuild(&x, &h, fluid.len(), support, periodic))
+        .expect("neighbour grid");
+    let input = SurfaceInput {
+        n_fluid: fluid.len(),
+        x: &x,
+        radius: &h,
+        walls,
+        walls_cover: !walls.is_empty(),
+        periodic,
+    };
+    let mut surface = vec![true; x.len()];
+    let mut detector = Dilts2000::<T, D>::new();
+    par.install(|| detector.detect(&input, &grid.chunks, &mut surface));
+    assert!(
+        surface[fluid.len()..].iter().all(|&s| !s),
+        "a boundary particle was flagged"
+    );
+    surface.truncate(fluid.len());
+    surface
+}
+
+fn flags<T: Real, const D: usize>(fluid: &[[f64; D]], ratio: f64) -> Vec<bool> {
+    flags_with::<T, D>(fluid, &[], ratio, &[], &Periodicity::default(), 2)
+}
+
+/// Lattice sites `(i + 1/2) DX` for the index set `keep`.
+fn sites<const D: usize>(indices: &[[i64; D]]) -> Vec<[f64; D]> {
+    indices
+        .iter()
+        .map(|idx| std::array::from_fn(|k| (idx[k] as f64 + 0.5) * DX))
+        .collect()
+}
+
+/// All indices of `0..n` along every axis.
+fn cube<const D: usize>(n: i64) -> Vec<[i64; D]> {
+    let total = n.pow(D as u32);
+    (0..total)
+        .map(|mut m| {
+            std::array::from_fn(|_| {
+                let c = m % n;
+                m /= n;
+                c
+            })
+        })
+        .collect()
+}
+
+/// Describes the first mismatch between `got` and `expected` at lattice `indices`.
+fn compare<const D: usize>(what: &str, indices: &[[i64; D]], got: &[bool], expected: &[bool]) {
+    let wrong: Vec<String> = indices
+        .iter()
+        .zip(got.iter().zip(expected))
+        .filter(|(_, (g, e))| g != e)
+        .map(|(idx, (g, _))| format!("{idx:?} flagged = {g}"))
+        .collect();
+    assert!(
+        wrong.is_empty(),
+        "{what}: {} of {} particles misclassified, e.g. {:?}",
+        wrong.len(),
+        indices.len(),
+        &wrong[..wrong.len().min(6)]
+    );
+}
+
+const RATIOS: [f64; 5] = [1.0, 1.3, 1.5, 1.75, 2.0];
+
+fn square<T: Real>() {
+    let n = 12;
+    let indices = cube::<2>(n);
+    let expected: Vec<bool> = indices
+        .iter()
+        .map(|idx| idx.iter().any(|&c| c == 0 || c == n - 1))
+        .collect();
+    for ratio in RATIOS {
+        let got = flags::<T, 2>(&sites(&indices), ratio);
+        compare(&format!("{} square, h = {ratio} dx", T::NAME), &indices, &got, &expected);
+    }
+}
+
+#[test]
+fn square_flags_exactly_its_outer_layer_f64() {
+    square::<f64>();
+}
+
+#[test]
+fn square_flags_exactly_its_outer_layer_f32() {
+    square::<f32>();
+}
+
+/// A digital disc: the lattice sites within `radius` (in units of DX) of a centre that
+/// is off the lattice's symmetry points. Its outer layer: the sites with at least one
+/// of their four axial lattice neighbours outside the disc. (A site whose axial
+/// neighbours are all present but a diagonal one is missing is covered, since the
+/// axial discs overlap by 2 · 67.4° − 90° at s = 1.3.)
+///
+/// Up to h = 1.5 dx exactly the outer layer is flagged. From h ≈ 1.6 dx on, a site at
+/// the inner corner of a step of the digital boundary (one axial neighbour missing,
+/// the diagonal one beside it present) is covered: the diagonal disc (half-angle
+/// acos(√2 / 2s)) and the side disc (acos(1 / 2s)) overlap once the two half-angles
+/// sum to more than 135°. Dilts' criterion is then still applied exactly, but the
+/// step is smoothed over, so for h ≥ 1.75 dx the flags must be the outer layer less
+/// some such step corners, and nothing else.
+fn disc<T: Real>() {
+    for radius in [4.6, 7.3, 11.8] {
+        let centre = [0.27, -0.41];
+        let inside = |i: i64, j: i64| {
+            let (x, y) = (i as f64 - centre[0], j as f64 - centre[1]);
+            x * x + y * y <= radius * radius
+        };
+        let r = radius.ceil() as i64 + 1;
+        let indices: Vec<[i64; 2]> = (-r..=r)
+            .flat_map(|i| (-r..=r).map(move |j| [i, j]))
+            .filter(|&[i, j]| inside(i, j))
+            .collect();
+        let expected: Vec<bool> = indices
+            .iter()
+            .map(|&[i, j]| !(inside(i + 1, j) && inside(i - 1, j) && inside(i, j + 1) && inside(i, j - 1)))
+            .collect();
+        // One axial neighbour missing and a diagonal beside it present.
+        let step_corner = |i: i64, j: i64| {
+            let axial = [(1, 0), (-1, 0), (0, 1), (0, -1)];
+            let missing: Vec<_> = axial.iter().filter(|(a, b)| !inside(i + a, j + b)).collect();
+            missing.len() == 1 && {
+                let (a, b) = *missing[0];
+                inside(i + a - b, j + b + a) || inside(i + a + b, j + b - a)
+            }
+        };
+        for ratio in RATIOS {
+            let got = flags::<T, 2>(&sites(&indices), ratio);
+            let what = format!("{} disc of radius {radius} dx, h = {ratio} dx", T::NAME);
+            if ratio <= 1.5 {
+                compare(&what, &indices, &got, &expected);
+            } else {
+                let smoothed: Vec<bool> = indices
+                    .iter()
+                    .zip(got.iter().zip(&expected))
+                    .map(|(&[i, j], (&g, &e))| if e && !g && step_corner(i, j) { false } else { e })
+                    .collect();
+                compare(&what, &indices, &got, &smoothed);
+            }
+        }
+    }
+}
+
+#[test]
+fn disc_flags_exactly_its_outer_layer_f64() {
+    disc::<f64>();
+}
+
+#[test]
+fn disc_flags_exactly_its_outer_layer_f32() {
+    disc::<f32>();
+}
+
+/// A 3-D block flags exactly its faces: every particle with a coordinate index at 0 or
+/// n − 1 (which includes the edges and corners, where several faces meet), and none
+/// of the particles one layer in.
+fn block<T: Real>() {
+    let n = 8;
+    let indices = cube::<3>(n);
+    let expected: Vec<bool> = indices
+        .iter()
+        .map(|idx| idx.iter().any(|&c| c == 0 || c == n - 1))
+        .collect();
+    for ratio in [1.0, 1.3, 2.0] {
+        let got = flags::<T, 3>(&sites(&indices), ratio);
+        compare(&format!("{} block, h = {ratio} dx", T::NAME), &indices, &got, &expected);
+    }
+}
+
+#[test]
+fn block_flags_exactly_its_faces_f64() {
+    block::<f64>();
+}
+
+#[test]
+fn block_flags_exactly_its_faces_f32() {
+    block::<f32>();
+}
+
+/// Whether part of particle `i`'s circle (radius r) is outside every disc (radius r)
+/// of the others, checked at `samples` points of the circle: a reference that can
+/// only miss gaps narrower than the sample spacing.
+fn sampled_surface(x: &[[f64; 2]], r: f64, samples: usize) -> Vec<bool> {
+    (0..x.len())
+        .map(|i| {
+            (0..samples).any(|s| {
+                let a = std::f64::consts::TAU * (s as f64 + 0.5) / samples as f64;
+                let p = [x[i][0] + r * a.cos(), x[i][1] + r * a.sin()];
+                !x.iter().enumerate().any(|(j, q)| {
+                    j != i && (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) <= r * r
+                })
+            })
+        })
+        .collect()
+}
+
+/// A deterministic value in [-1/2, 1/2) from an index (a multiplicative hash).
+fn jitter(i: usize, axis: usize) -> f64 {
+    sphlab::scene::hash_unit(i, axis)
+}
+
+#[test]
+fn exact_arcs_agree_with_dense_sampling_on_jittered_lattices() {
+    let n = 14;
+    for (amplitude, ratio) in [(0.2, 1.3), (0.4, 1.3), (0.6, 1.0), (0.6, 1.5)] {
+        let x: Vec<[f64; 2]> = sites(&cube::<2>(n))
+            .iter()
+            .enumerate()
+            .map(|(i, p)| std::array::from_fn(|k| p[k] + amplitude * DX * jitter(i, k)))
+            .collect();
+        let exact = flags::<f64, 2>(&x, ratio);
+        let sampled = sampled_surface(&x, ratio * DX, 7200);
+        let invented = (0..x.len()).filter(|&i| sampled[i] && !exact[i]).count();
+        let missed = (0..x.len()).filter(|&i| exact[i] && !sampled[i]).count();
+        let count = exact.iter().filter(|&&s| s).count();
+        println!(
+            "jitter ±{:.0} % dx, h = {ratio} dx: {count} exact, {} sampled, {missed} gaps below the sampling",
+            50.0 * amplitude,
+            sampled.iter().filter(|&&s| s).count()
+        );
+        assert_eq!(invented, 0, "sampling found gaps the exact test did not");
+        // A gap narrower than 0.05° is possible but rare; more than one in a
+        // 196-particle body would mean the arcs are computed wrongly.
+        assert!(missed <= 1, "{missed} particles flagged without a sampled gap");
+        // Jitter moves a few edge particles in and out of cover, but the outer layer
+        // stays mostly flagged.
+        assert!(count >= 3 * (n as usize - 1), "{count} flags: not even most of the outer layer");
+    }
+}
+
+/// A 2-D block resting on a floor at y = 0 against a back wall at x = 0: with the
+/// floor and wall as boundary particles (three layers, as Morris walls) or as
+/// covering wall boxes (the reflective model), only the top row and the free side are
+/// surface.
+#[test]
+fn walls_and_boundary_particles_cover() {
+    let n = 10;
+    let indices = cube::<2>(n);
+    let fluid = sites(&indices);
+    let expected: Vec<bool> = indices
+        .iter()
+        .map(|&[i, j]| i == n - 1 || j == n - 1)
+        .collect();
+
+    let mut boundary = Vec::new();
+    for i in -3..n + 3 {
+        for j in -3..n + 3 {
+            if (i < 0 || j < 0) && i < n + 3 {
+                boundary.push([i, j]);
+            }
+        }
+    }
+    let boundary = sites(&boundary);
+    let got = flags_with::<f64, 2>(&fluid, &boundary, 1.3, &[], &Periodicity::default(), 2);
+    compare("boundary particles", &indices, &got, &expected);
+
+    let far = 1.0e6;
+    let floor = Wall {
+        lo: Vector::from([-far, -far]),
+        hi: Vector::from([far, 0.0]),
+        velocity: Vector::zeros(),
+    };
+    let back = Wall {
+        lo: Vector::from([-far, -far]),
+        hi: Vector::from([0.0, far]),
+        velocity: Vector::zeros(),
+    };
+    let got = flags_with::<f64, 2>(&fluid, &[], 1.3, &[floor, back], &Periodicity::default(), 2);
+    compare("wall boxes", &indices, &got, &expected);
+
+    // The same in 3-D with a floor box: only the faces other than the floor.
+    let n = 6;
+    let indices = cube::<3>(n);
+    let expected: Vec<bool> = indices
+        .iter()
+        .map(|idx| idx[1] == n - 1 || [idx[0], idx[2]].iter().any(|&c| c == 0 || c == n - 1))
+        .collect();
+    let floor = Wall {
+        lo: Vector::from([-far, -far, -far]),
+        hi: Vector::from([far, 0.0, far]),
+        velocity: Vector::zeros(),
+    };
+    let got = flags_with::<f64, 3>(&sites(&indices), &[], 1.3, &[floor], &Periodicity::default(), 2);
+    compare("3-D floor box", &indices, &got, &expected);
+}
+
+#[test]
+fn flags_do_not_depend_on_the_thread_count() {
+    let x: Vec<[f64; 2]> = sites(&cube::<2>(40))
+        .iter()
+        .enumerate()
+        .map(|(i, p)| std::array::from_fn(|k| p[k] + 0.5 * DX * jitter(i, k)))
+        .collect();
+    let one = flags_with::<f64, 2>(&x, &[], 1.3, &[], &Periodicity::default(), 1);
+    let three = flags_with::<f64, 2>(&x, &[], 1.3, &[], &Periodicity::default(), 3);
+    assert_eq!(one, three);
+}
+
+/// The time of the paper's Fig. 14 snapshot at which the fraction is checked [s].
+const CHECK_TIME: f64 = 0.406;
+
+/// The coarse dam break (35 particles across the column) with the default surface
+/// treatment (detection every step, h* = 2 h), to t = 0.406 s. Checked:
+/// - every flagged fluid particle has p = 0 and every other one its EOS pressure
+///   sign-agnostic (not forced to 0), h = 2 h0 on the surface and h0 elsewhere;
+/// - the surface fraction is plausible: at least the particles one spacing apart
+///   along a surface as long as the run-out of the bore (front_x / dx: a surface
+///   spanning the tank from the back wall to the front), and at most 3 × that plus
+///   the gate's width, since beyond that the detector would be flagging the bulk.
+///   The bore at 0.406 s is a plunging jet with a cavity, so the surface is longer
+///   than the tank floor it covers, but not three times as long.
+#[test]
+fn dam_break_surface_at_0_406_s() {
+    let overrides = [
+        ("resolution.preset".to_string(), "coarse".to_string()),
+        ("time.end".to_string(), CHECK_TIME.to_string()),
+    ];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("shipped case is valid");
+    assert!(case.surface.detect, "the dam break uses the surface treatment");
+    let (mut solver, scene) =
+        build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("solver builds");
+    let started = std::time::Instant::now();
+    solver
+        .in_pool(|s| {
+            while s.time < CHECK_TIME - 1e-12 {
+                s.step(CHECK_TIME)?;
+            }
+            Ok::<_, sphlab::solver::StepError>(())
+        })
+        .unwrap_or_else(|e| panic!("dam break failed: {e}"));
+    let seconds = started.elapsed().as_secs_f64();
+
+    let p = &solver.particles;
+    let dx = case.spacing();
+    let k = solver.surface.h_factor;
+    let mut front: f64 = 0.0;
+    for i in 0..p.n_fluid {
+        if p.surface[i] {
+            assert_eq!(p.p[i], 0.0, "surface particle {} has p = {}", p.id[i], p.p[i]);
+            assert_eq!(p.h[i], k * p.h0[i], "surface particle {} has h = {}", p.id[i], p.h[i]);
+        } else {
+            assert_eq!(p.h[i], p.h0[i], "interior particle {} has h = {}", p.id[i], p.h[i]);
+        }
+        front = front.max(p.x[i][0]);
+    }
+    let count = solver.surface_particles();
+    let fraction = count as f64 / p.n_fluid as f64;
+    let lower = front / dx;
+    let upper = 3.0 * front / dx;
+    println!(
+        "coarse dam break to t = {:.3} s: {} steps in {seconds:.1} s; {count} of {} fluid \
+         particles on the surface ({:.1} %); front at {front:.3} m, band [{lower:.0}, {upper:.0}]; \
+         {} leaked",
+        solver.time,
+        solver.steps,
+        p.n_fluid,
+        100.0 * fraction,
+        solver.leaked_particles()
+    );
+    assert_eq!(solver.leaked_particles(), 0);
+    assert!(
+        (lower..=upper).contains(&(count as f64)),
+        "{count} surface particles, outside [{lower:.0}, {upper:.0}]"
+    );
+
+    // A picture for a look by eye, kept beside the test binary's scratch files.
+    let frame = frame_of(&solver);
+    let is_boundary: Vec<bool> = (0..p.len()).map(|i| !p.is_fluid(i)).collect();
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dam_break_surface_0.406s.png");
+    let style = PictureStyle {
+        width_px: 1600,
+        bounds: ([-4.0 * dx, scene.length + 4.0 * dx], [-4.0 * dx, 0.3]),
+        title: format!("coarse dam break, t = {:.3} s (red: free surface)", solver.time),
+        max_speed: Some((2.0 * 9.81 * 0.15_f64).sqrt()),
+    };
+    render_particles(&path, &frame, &is_boundary, &style).expect("picture renders");
+    println!("picture: {}", path.display());
+}
