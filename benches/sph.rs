@@ -1,9 +1,11 @@
-//! sphlab benchmarks: one criterion binary, four groups.
+//! sphlab benchmarks: one criterion binary, five groups.
 //!
 //! - `neighbours`: `Neighbours::rebuild` (cell grid by counting sort + CSR lists).
 //! - `density`: pass A, `physics::continuity_and_strain` (dρ/dt and the strain rate).
 //! - `forces`: pass B, `physics::momentum` (dv/dt).
 //! - `step`: one full `Solver::step` (rebuild, both passes, Δt, update, EOS, checks).
+//! - `surface`: free-surface detection after Dilts (2000), on the lattice opened along
+//!   y so that it has a top and a bottom surface.
 //!
 //! Each group runs over f32 and f64, 2-D and 3-D. Benchmark ids read
 //! `<group>/<precision>-<D>d/<particles>`.
@@ -254,5 +256,42 @@ fn step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, neighbours, density, forces, step);
+/// `surface`: free-surface detection (`Dilts2000::detect`) on the lattice of the other
+/// groups, made periodic along x (and z) only, so that it has a free surface at its
+/// top and bottom: a few per cent of its particles take the slow path (no early
+/// exit, sorted arcs in 2-D, a full scan of the balls in 3-D), the rest the fast one.
+fn surface_case<T: Real, const D: usize>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    n: usize,
+    par: &Parallelism,
+) {
+    use sphlab::surface::{Dilts2000, SurfaceInput};
+    let mut s = lattice::<T, D>(n);
+    s.periodic.axes[1] = None;
+    s.evaluate_rates().expect("neighbour grid");
+    let p = &s.particles;
+    let input = SurfaceInput {
+        n_fluid: p.n_fluid,
+        x: &p.x,
+        radius: &p.h0,
+        walls: &s.walls,
+        walls_cover: false,
+        periodic: &s.periodic,
+    };
+    let lists = &s.neighbours.chunks;
+    let mut detector = Dilts2000::<T, D>::new();
+    let mut flags = vec![false; p.len()];
+    par.install(|| detector.detect(&input, lists, &mut flags));
+    group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
+    group.bench_function(id::<T, D>(n), |b| {
+        b.iter(|| {
+            par.install(|| detector.detect(black_box(&input), lists, &mut flags));
+            black_box(&flags);
+        });
+    });
+}
+
+pass_group!(surface, surface_case);
+
+criterion_group!(benches, neighbours, density, forces, step, surface);
 criterion_main!(benches);

@@ -93,6 +93,21 @@ pub enum StepLimit {
     Fixed,
 }
 
+/// Puts a free-surface particle into the equation of state's zero-pressure state,
+/// `ρ = ρ0` (and so `p = 0`), at both leapfrog levels.
+///
+/// Zeroing the pressure alone is not enough: continuity with the truncated kernel of
+/// a surface particle keeps changing its density, and with no pressure of its own
+/// nothing resists that drift. Measured on the coarse dam break, the density of a
+/// surface particle then falls below 0.5 ρ0 (diverged at t = 0.065 s with k = 1,
+/// 0.214 s with k = 2). Held at ρ0, a particle that leaves the surface starts from
+/// p = 0 and builds its pressure up by continuity.
+#[inline(always)]
+fn hold_at_zero_pressure<T: Real>(rho0: T, rho: &mut T, rho_half: &mut T) {
+    *rho = rho0;
+    *rho_half = rho0;
+}
+
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
 /// kernel `K` and boundary model `B`.
 pub struct Solver<T: Real, const D: usize, K, B> {
@@ -204,30 +219,32 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let n_fluid = p.n_fluid;
         let zero_surface = self.surface_active;
         let (x, rho, pressure, sound) = (&p.x, &mut p.rho, &mut p.p, &mut p.c);
-        let surface = &p.surface;
+        let (surface, rho_half) = (&p.surface, &mut p.rho_half);
         self.par.install(|| {
             rho.par_iter_mut()
+                .zip(rho_half.par_iter_mut())
                 .zip(pressure.par_iter_mut())
                 .zip(sound.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, ((rho, p_i), c_i))| {
+                .for_each(|(i, (((rho, rho_half), p_i), c_i))| {
                     // Walls never pull: a boundary particle below ρ0 would hold fluid
                     // to a receding wall (the lifted gate) by tension.
                     if i >= n_fluid && *rho < eos.rho0 {
                         *rho = eos.rho0;
                     }
+                    if zero_surface && surface[i] {
+                        hold_at_zero_pressure(eos.rho0, rho, rho_half);
+                    }
                     let b = eos.stiffness_at(x[i][1]);
                     (*p_i, *c_i) = eos.pressure_and_sound_speed(*rho, b);
-                    if zero_surface && surface[i] {
-                        *p_i = T::zero();
-                    }
                 });
         });
     }
 
     /// Flags the free surface (Dilts 2000) from the current neighbour lists, with the
     /// base smoothing lengths as radii, and gives every fluid particle whose flag
-    /// changed its new pressure: 0 on the surface, the equation of state's off it.
+    /// changed its new state: on the surface the zero-pressure state of the equation of
+    /// state (`ρ = ρ0`, `p = 0`), off it the equation of state's pressure.
     fn detect_surface(&mut self) {
         let Self {
             particles: p,
@@ -253,20 +270,20 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let eos = physics.eos;
         par.install(|| {
             detector.detect(&input, lists, fresh);
-            let (x, rho) = (&p.x, &p.rho);
+            let x = &p.x;
             p.p.par_iter_mut()
+                .zip(p.rho.par_iter_mut())
+                .zip(p.rho_half.par_iter_mut())
                 .zip(p.surface.par_iter_mut())
                 .zip(fresh.par_iter())
                 .enumerate()
-                .for_each(|(i, ((p_i, flag), &now))| {
+                .for_each(|(i, ((((p_i, rho), rho_half), flag), &now))| {
                     if *flag != now {
                         *flag = now;
-                        *p_i = if now {
-                            T::zero()
-                        } else {
-                            eos.pressure_and_sound_speed(rho[i], eos.stiffness_at(x[i][1]))
-                                .0
-                        };
+                        if now {
+                            hold_at_zero_pressure(eos.rho0, rho, rho_half);
+                        }
+                        *p_i = eos.pressure_and_sound_speed(*rho, eos.stiffness_at(x[i][1])).0;
                     }
                 });
         });

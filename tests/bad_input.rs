@@ -262,3 +262,38 @@ fn shipped_files_read_from_disk() {
         assert_eq!(case.name, name);
     }
 }
+
+#[test]
+fn surface_h_factor_out_of_range() {
+    let err = rejects("[surface]\nh_factor = 0.5\n", &[], "surface.h_factor");
+    assert!(err.to_string().contains("in [1, 4]"), "{err}");
+    rejects("[surface]\nh_factor = 5\n", &[], "surface.h_factor");
+    rejects("[surface]\nh_factor = nan\n", &[], "surface.h_factor");
+    rejects(
+        DAM_BREAK_WET_BED,
+        &[("surface.h_factor", "0.9")],
+        "surface.h_factor",
+    );
+}
+
+#[test]
+fn surface_every_must_be_a_positive_integer() {
+    let err = rejects("[surface]\nevery = 0\n", &[], "surface.every");
+    assert_eq!(err.to_string(), "surface.every: must be an integer >= 1 (got 0)");
+    rejects("[surface]\nevery = -3\n", &[], "surface.every");
+    let err = rejects("[surface]\nevery = 1.5\n", &[], "surface.every");
+    assert!(err.to_string().contains("integer"), "{err}");
+}
+
+#[test]
+fn surface_detect_must_be_a_boolean() {
+    let err = rejects("[surface]\ndetect = \"yes\"\n", &[], "surface.detect");
+    assert!(err.to_string().contains("true or false"), "{err}");
+}
+
+#[test]
+fn unknown_key_in_surface() {
+    let err = rejects("[surface]\nfactor = 2.0\n", &[], "surface.factor");
+    assert!(err.to_string().contains("h_factor"), "lists what is allowed: {err}");
+    rejects(DAM_BREAK_WET_BED, &[("surface.k", "2")], "surface.k");
+}

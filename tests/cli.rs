@@ -81,6 +81,23 @@ fn unknown_key_in_a_section() {
 }
 
 #[test]
+fn surface_h_factor_below_one() {
+    rejects(
+        "surface-h-factor",
+        "[surface]\nh_factor = 0.5\n",
+        &[],
+        "surface.h_factor",
+    );
+}
+
+#[test]
+fn surface_every_zero_from_set() {
+    let dir = scratch("surface-every");
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/dam_break_wet_bed.toml");
+    rejects_file(&dir, &case, &["--set", "surface.every=0"], "surface.every");
+}
+
+#[test]
 fn negative_viscosity() {
     rejects(
         "negative-viscosity",
@@ -259,6 +276,7 @@ fn good_short_run_writes_every_output() {
         "kernel",
         "boundary",
         "leaked_particles",
+        "surface_particles",
     ] {
         assert!(
             summary.get(key).is_some(),
@@ -299,6 +317,14 @@ fn good_short_run_writes_every_output() {
         csv.lines().count() >= 2,
         "timeseries.csv has no data rows:\n{csv}"
     );
+    assert!(
+        csv.lines()
+            .next()
+            .is_some_and(|header| header.split(',').any(|c| c == "surface_particles")),
+        "timeseries.csv has no surface_particles column:\n{csv}"
+    );
+    // The hydrostatic tank runs with the surface treatment on: its top layer is flagged.
+    assert!(number("surface_particles") > 0.0, "no surface particles: {text}");
     assert!(has(&out, "png"), "no PNG picture");
 }
 

@@ -7,9 +7,10 @@
 //!   jittered lattices (sampling may only miss gaps, never invent them);
 //! - boundary particles, and for the reflective model the wall boxes, cover: a block
 //!   resting on a floor is not flagged along the floor;
-//! - the coarse dam break, run to t = 0.406 s with the treatment on, keeps surface
-//!   particles at p = 0 and h = 2 h0 (the others at h0), and flags a plausible
-//!   fraction of its particles; a PNG with the surface marked is written for a look.
+//! - the dam break, run to t = 0.406 s with the treatment on (20 particles across the
+//!   column; the coarse preset under `--ignored`), keeps surface particles at p = 0
+//!   and h = 2 h0 (the others at h0), and flags a plausible fraction of its
+//!   particles; a PNG with the surface marked is written for a look.
 
 use sphlab::boundary::{Morris1997, Wall};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
@@ -345,20 +346,26 @@ fn flags_do_not_depend_on_the_thread_count() {
 /// The time of the paper's Fig. 14 snapshot at which the fraction is checked [s].
 const CHECK_TIME: f64 = 0.406;
 
-/// The coarse dam break (35 particles across the column) with the default surface
-/// treatment (detection every step, h* = 2 h), to t = 0.406 s. Checked:
-/// - every flagged fluid particle has p = 0 and every other one its EOS pressure
-///   sign-agnostic (not forced to 0), h = 2 h0 on the surface and h0 elsewhere;
-/// - the surface fraction is plausible: at least the particles one spacing apart
-///   along a surface as long as the run-out of the bore (front_x / dx: a surface
-///   spanning the tank from the back wall to the front), and at most 3 × that plus
-///   the gate's width, since beyond that the detector would be flagging the bulk.
-///   The bore at 0.406 s is a plunging jet with a cavity, so the surface is longer
-///   than the tank floor it covers, but not three times as long.
-#[test]
-fn dam_break_surface_at_0_406_s() {
+/// The wet-bed dam break with the default surface treatment (detection every step,
+/// h* = 2 h), to t = 0.406 s, at `particles_per_depth` across the 0.15 m column.
+/// Checked:
+/// - every flagged fluid particle is held at p = 0 with h = 2 h0, every other one has
+///   h = h0 (the flags and h of the latest detection, applied after one step);
+/// - the surface fraction is plausible. The wet bed makes the free surface span the
+///   whole tank, from the back wall to the end wall, so at least one particle per
+///   spacing along the tank length L is on it: the lower bound is 0.9 L/dx (a few
+///   particles may be shielded where the surface folds). The bore adds length (a
+///   plunging front, a jet, droplets) but less than half again the tank length, and
+///   the surface layer is at most two particles thick (with h* = 2 h the top layer
+///   floats a fraction of dx above the next, which then opens in places): the upper
+///   bound is 2 × 1.5 L/dx = 3 L/dx. A detector that flagged the bulk (or nothing)
+///   would land far outside.
+fn dam_break_surface(particles_per_depth: u32) {
     let overrides = [
-        ("resolution.preset".to_string(), "coarse".to_string()),
+        (
+            "resolution.particles_per_depth".to_string(),
+            particles_per_depth.to_string(),
+        ),
         ("time.end".to_string(), CHECK_TIME.to_string()),
     ];
     let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
@@ -380,7 +387,6 @@ fn dam_break_surface_at_0_406_s() {
     let p = &solver.particles;
     let dx = case.spacing();
     let k = solver.surface.h_factor;
-    let mut front: f64 = 0.0;
     for i in 0..p.n_fluid {
         if p.surface[i] {
             assert_eq!(p.p[i], 0.0, "surface particle {} has p = {}", p.id[i], p.p[i]);
@@ -388,15 +394,14 @@ fn dam_break_surface_at_0_406_s() {
         } else {
             assert_eq!(p.h[i], p.h0[i], "interior particle {} has h = {}", p.id[i], p.h[i]);
         }
-        front = front.max(p.x[i][0]);
     }
     let count = solver.surface_particles();
     let fraction = count as f64 / p.n_fluid as f64;
-    let lower = front / dx;
-    let upper = 3.0 * front / dx;
+    let lower = 0.9 * scene.length / dx;
+    let upper = 3.0 * scene.length / dx;
     println!(
-        "coarse dam break to t = {:.3} s: {} steps in {seconds:.1} s; {count} of {} fluid \
-         particles on the surface ({:.1} %); front at {front:.3} m, band [{lower:.0}, {upper:.0}]; \
+        "dam break ({particles_per_depth} across) to t = {:.3} s: {} steps in {seconds:.1} s; {count} of {} fluid \
+         particles on the surface ({:.1} %); band [{lower:.0}, {upper:.0}]; \
          {} leaked",
         solver.time,
         solver.steps,
@@ -413,13 +418,32 @@ fn dam_break_surface_at_0_406_s() {
     // A picture for a look by eye, kept beside the test binary's scratch files.
     let frame = frame_of(&solver);
     let is_boundary: Vec<bool> = (0..p.len()).map(|i| !p.is_fluid(i)).collect();
-    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dam_break_surface_0.406s.png");
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("dam_break_{particles_per_depth}_surface_0.406s.png"));
     let style = PictureStyle {
         width_px: 1600,
         bounds: ([-4.0 * dx, scene.length + 4.0 * dx], [-4.0 * dx, 0.3]),
-        title: format!("coarse dam break, t = {:.3} s (red: free surface)", solver.time),
+        title: format!(
+            "dam break, {particles_per_depth} particles across, t = {:.3} s (red: free surface)",
+            solver.time
+        ),
         max_speed: Some((2.0 * 9.81 * 0.15_f64).sqrt()),
     };
     render_particles(&path, &frame, &is_boundary, &style).expect("picture renders");
     println!("picture: {}", path.display());
+}
+
+/// 20 particles across the column (dx = 7.5 mm, about 1 400 fluid particles): a quarter
+/// of a minute on two idle cores.
+#[test]
+fn dam_break_surface_at_0_406_s() {
+    dam_break_surface(20);
+}
+
+/// The coarse preset (35 across, 4 124 fluid particles): about 30 s on two idle cores,
+/// several minutes on a loaded box, so left to `--ignored`.
+#[test]
+#[ignore = "several minutes on a loaded two-core machine"]
+fn coarse_dam_break_surface_at_0_406_s() {
+    dam_break_surface(35);
 }
