@@ -283,7 +283,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         if now {
                             hold_at_zero_pressure(eos.rho0, rho, rho_half);
                         }
-                        *p_i = eos.pressure_and_sound_speed(*rho, eos.stiffness_at(x[i][1])).0;
+                        *p_i = eos
+                            .pressure_and_sound_speed(*rho, eos.stiffness_at(x[i][1]))
+                            .0;
                     }
                 });
         });

@@ -443,7 +443,11 @@ fn wall_arcs<T: Real, const D: usize>(
     let four = T::lit(4.0);
     for m in 0..n {
         let start = cuts[m];
-        let end = if m + 1 < n { cuts[m + 1] } else { cuts[0] + four };
+        let end = if m + 1 < n {
+            cuts[m + 1]
+        } else {
+            cuts[0] + four
+        };
         let mut mid = (start + end) * T::lit(0.5);
         if mid >= four {
             mid -= four;
@@ -522,15 +526,16 @@ mod tests {
             assert!(p > last && (0.0..4.0).contains(&p), "{k}: {p} after {last}");
             last = p;
             let (x, y) = from_pseudo_angle(p);
-            let back = y.atan2(x).rem_euclid(std::f64::consts::TAU);
-            assert!((back - a).abs() < 1e-9 || (back - a).abs() > 6.28, "{a} {back}");
+            let tau = std::f64::consts::TAU;
+            let diff = (y.atan2(x) - a).rem_euclid(tau);
+            assert!(diff < 1e-9 || diff > tau - 1e-9, "{a}: {diff}");
         }
     }
 
     #[test]
     fn arc_of_a_lattice_neighbour() {
         // d = dx, r = 1.3 dx: half-angle acos(1/2.6) = 67.4° around +x.
-        let Cover::Arc(start, end) = disc_cover(1.0, 0.0, 1.3, 1.3) else {
+        let Cover::Arc(start, end) = disc_cover(1.0_f64, 0.0, 1.3, 1.3) else {
             panic!("expected an arc");
         };
         let half = (1.0_f64 / 2.6).acos();
@@ -573,7 +578,13 @@ mod tests {
         assert!((angle(arcs[0][1]) + 30.0).abs() < 1e-9, "{arcs:?}");
         // Inside the box entirely.
         let mut arcs = Vec::new();
-        assert!(wall_arcs(&Vector::from([0.0, -5.0]), 1.0, &wall, &mut arcs, &mut mask));
+        assert!(wall_arcs(
+            &Vector::from([0.0, -5.0]),
+            1.0,
+            &wall,
+            &mut arcs,
+            &mut mask
+        ));
     }
 
     #[test]

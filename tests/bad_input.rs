@@ -279,7 +279,10 @@ fn surface_h_factor_out_of_range() {
 #[test]
 fn surface_every_must_be_a_positive_integer() {
     let err = rejects("[surface]\nevery = 0\n", &[], "surface.every");
-    assert_eq!(err.to_string(), "surface.every: must be an integer >= 1 (got 0)");
+    assert_eq!(
+        err.to_string(),
+        "surface.every: must be an integer >= 1 (got 0)"
+    );
     rejects("[surface]\nevery = -3\n", &[], "surface.every");
     let err = rejects("[surface]\nevery = 1.5\n", &[], "surface.every");
     assert!(err.to_string().contains("integer"), "{err}");
@@ -294,6 +297,9 @@ fn surface_detect_must_be_a_boolean() {
 #[test]
 fn unknown_key_in_surface() {
     let err = rejects("[surface]\nfactor = 2.0\n", &[], "surface.factor");
-    assert!(err.to_string().contains("h_factor"), "lists what is allowed: {err}");
+    assert!(
+        err.to_string().contains("h_factor"),
+        "lists what is allowed: {err}"
+    );
     rejects(DAM_BREAK_WET_BED, &[("surface.k", "2")], "surface.k");
 }

@@ -324,7 +324,10 @@ fn good_short_run_writes_every_output() {
         "timeseries.csv has no surface_particles column:\n{csv}"
     );
     // The hydrostatic tank runs with the surface treatment on: its top layer is flagged.
-    assert!(number("surface_particles") > 0.0, "no surface particles: {text}");
+    assert!(
+        number("surface_particles") > 0.0,
+        "no surface particles: {text}"
+    );
     assert!(has(&out, "png"), "no PNG picture");
 }
 

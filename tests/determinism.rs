@@ -1,7 +1,8 @@
 //! Guards the promise that results do not depend on the thread count: the coarse
 //! wet-bed dam break (cubic spline, Morris walls, tensor viscosity, moving gate),
 //! stepped 100 times on one thread and on two, must give bitwise-identical
-//! positions, velocities, densities, pressures, times and pair counts.
+//! positions, velocities, densities, pressures, smoothing lengths, free-surface flags,
+//! times and pair counts.
 
 use sphlab::boundary::Morris1997;
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
@@ -44,6 +45,8 @@ fn fingerprint<T: Real>(
         ("half-step velocity", vectors(&p.v_half)),
         ("density", scalars(&p.rho)),
         ("pressure", scalars(&p.p)),
+        ("smoothing length", scalars(&p.h)),
+        ("surface", p.surface.iter().map(|&f| u64::from(f)).collect()),
         ("time", vec![s.time.to_bits()]),
         ("steps", vec![s.steps]),
         ("pair interactions", vec![s.pair_interactions]),

@@ -65,7 +65,12 @@ fn fully_periodic<T: Real, const D: usize>(sites: usize, ratio: f64) {
         odd.first().map_or(0, |&i| counts[i])
     );
     let flagged = flags.iter().filter(|&&f| f).count();
-    assert_eq!(flagged, 0, "{}-{D}d: {flagged} particles flagged in a periodic box", T::NAME);
+    assert_eq!(
+        flagged,
+        0,
+        "{}-{D}d: {flagged} particles flagged in a periodic box",
+        T::NAME
+    );
 }
 
 // Smoothing ratios for which no lattice distance lies exactly on the support radius
@@ -112,7 +117,12 @@ fn strip<T: Real>() {
         );
         // Along the periodic axis every column is alike, the seam's included.
         let same_row = (0..p.len()).find(|&j| row(j) == row(i)).unwrap_or(i);
-        assert_eq!(counts[i], counts[same_row], "{} strip: particle {i}", T::NAME);
+        assert_eq!(
+            counts[i],
+            counts[same_row],
+            "{} strip: particle {i}",
+            T::NAME
+        );
     }
 }
 

@@ -119,7 +119,12 @@ fn square<T: Real>() {
         .collect();
     for ratio in RATIOS {
         let got = flags::<T, 2>(&sites(&indices), ratio);
-        compare(&format!("{} square, h = {ratio} dx", T::NAME), &indices, &got, &expected);
+        compare(
+            &format!("{} square, h = {ratio} dx", T::NAME),
+            &indices,
+            &got,
+            &expected,
+        );
     }
 }
 
@@ -160,12 +165,17 @@ fn disc<T: Real>() {
             .collect();
         let expected: Vec<bool> = indices
             .iter()
-            .map(|&[i, j]| !(inside(i + 1, j) && inside(i - 1, j) && inside(i, j + 1) && inside(i, j - 1)))
+            .map(|&[i, j]| {
+                !(inside(i + 1, j) && inside(i - 1, j) && inside(i, j + 1) && inside(i, j - 1))
+            })
             .collect();
         // One axial neighbour missing and a diagonal beside it present.
         let step_corner = |i: i64, j: i64| {
             let axial = [(1, 0), (-1, 0), (0, 1), (0, -1)];
-            let missing: Vec<_> = axial.iter().filter(|(a, b)| !inside(i + a, j + b)).collect();
+            let missing: Vec<_> = axial
+                .iter()
+                .filter(|(a, b)| !inside(i + a, j + b))
+                .collect();
             missing.len() == 1 && {
                 let (a, b) = *missing[0];
                 inside(i + a - b, j + b + a) || inside(i + a + b, j + b - a)
@@ -180,7 +190,13 @@ fn disc<T: Real>() {
                 let smoothed: Vec<bool> = indices
                     .iter()
                     .zip(got.iter().zip(&expected))
-                    .map(|(&[i, j], (&g, &e))| if e && !g && step_corner(i, j) { false } else { e })
+                    .map(|(&[i, j], (&g, &e))| {
+                        if e && !g && step_corner(i, j) {
+                            false
+                        } else {
+                            e
+                        }
+                    })
                     .collect();
                 compare(&what, &indices, &got, &smoothed);
             }
@@ -210,7 +226,12 @@ fn block<T: Real>() {
         .collect();
     for ratio in [1.0, 1.3, 2.0] {
         let got = flags::<T, 3>(&sites(&indices), ratio);
-        compare(&format!("{} block, h = {ratio} dx", T::NAME), &indices, &got, &expected);
+        compare(
+            &format!("{} block, h = {ratio} dx", T::NAME),
+            &indices,
+            &got,
+            &expected,
+        );
     }
 }
 
@@ -233,9 +254,9 @@ fn sampled_surface(x: &[[f64; 2]], r: f64, samples: usize) -> Vec<bool> {
             (0..samples).any(|s| {
                 let a = std::f64::consts::TAU * (s as f64 + 0.5) / samples as f64;
                 let p = [x[i][0] + r * a.cos(), x[i][1] + r * a.sin()];
-                !x.iter().enumerate().any(|(j, q)| {
-                    j != i && (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) <= r * r
-                })
+                !x.iter()
+                    .enumerate()
+                    .any(|(j, q)| j != i && (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) <= r * r)
             })
         })
         .collect()
@@ -268,10 +289,16 @@ fn exact_arcs_agree_with_dense_sampling_on_jittered_lattices() {
         assert_eq!(invented, 0, "sampling found gaps the exact test did not");
         // A gap narrower than 0.05° is possible but rare; more than one in a
         // 196-particle body would mean the arcs are computed wrongly.
-        assert!(missed <= 1, "{missed} particles flagged without a sampled gap");
+        assert!(
+            missed <= 1,
+            "{missed} particles flagged without a sampled gap"
+        );
         // Jitter moves a few edge particles in and out of cover, but the outer layer
         // stays mostly flagged.
-        assert!(count >= 3 * (n as usize - 1), "{count} flags: not even most of the outer layer");
+        assert!(
+            count >= 3 * (n as usize - 1),
+            "{count} flags: not even most of the outer layer"
+        );
     }
 }
 
@@ -327,7 +354,14 @@ fn walls_and_boundary_particles_cover() {
         hi: Vector::from([far, 0.0, far]),
         velocity: Vector::zeros(),
     };
-    let got = flags_with::<f64, 3>(&sites(&indices), &[], 1.3, &[floor], &Periodicity::default(), 2);
+    let got = flags_with::<f64, 3>(
+        &sites(&indices),
+        &[],
+        1.3,
+        &[floor],
+        &Periodicity::default(),
+        2,
+    );
     compare("3-D floor box", &indices, &got, &expected);
 }
 
@@ -370,7 +404,10 @@ fn dam_break_surface(particles_per_depth: u32) {
     ];
     let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
         .expect("shipped case is valid");
-    assert!(case.surface.detect, "the dam break uses the surface treatment");
+    assert!(
+        case.surface.detect,
+        "the dam break uses the surface treatment"
+    );
     let (mut solver, scene) =
         build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("solver builds");
     let started = std::time::Instant::now();
@@ -389,10 +426,24 @@ fn dam_break_surface(particles_per_depth: u32) {
     let k = solver.surface.h_factor;
     for i in 0..p.n_fluid {
         if p.surface[i] {
-            assert_eq!(p.p[i], 0.0, "surface particle {} has p = {}", p.id[i], p.p[i]);
-            assert_eq!(p.h[i], k * p.h0[i], "surface particle {} has h = {}", p.id[i], p.h[i]);
+            assert_eq!(
+                p.p[i], 0.0,
+                "surface particle {} has p = {}",
+                p.id[i], p.p[i]
+            );
+            assert_eq!(
+                p.h[i],
+                k * p.h0[i],
+                "surface particle {} has h = {}",
+                p.id[i],
+                p.h[i]
+            );
         } else {
-            assert_eq!(p.h[i], p.h0[i], "interior particle {} has h = {}", p.id[i], p.h[i]);
+            assert_eq!(
+                p.h[i], p.h0[i],
+                "interior particle {} has h = {}",
+                p.id[i], p.h[i]
+            );
         }
     }
     let count = solver.surface_particles();
@@ -418,8 +469,9 @@ fn dam_break_surface(particles_per_depth: u32) {
     // A picture for a look by eye, kept beside the test binary's scratch files.
     let frame = frame_of(&solver);
     let is_boundary: Vec<bool> = (0..p.len()).map(|i| !p.is_fluid(i)).collect();
-    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("dam_break_{particles_per_depth}_surface_0.406s.png"));
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
+        "dam_break_{particles_per_depth}_surface_0.406s.png"
+    ));
     let style = PictureStyle {
         width_px: 1600,
         bounds: ([-4.0 * dx, scene.length + 4.0 * dx], [-4.0 * dx, 0.3]),
@@ -446,4 +498,57 @@ fn dam_break_surface_at_0_406_s() {
 #[ignore = "several minutes on a loaded two-core machine"]
 fn coarse_dam_break_surface_at_0_406_s() {
     dam_break_surface(35);
+}
+
+/// A measurement, not a check: the share of free-surface detection in the step of the
+/// default dam break (medium preset, 9 472 fluid particles, treatment on), to
+/// t = 0.15 s on two threads. Every 20 steps the detector is also run on its own, on
+/// the state and lists of that step, so that both timings see the same machine load.
+/// `cargo test --release --test surface -- --ignored --nocapture detection_cost`.
+#[test]
+#[ignore = "a timing measurement of about a minute; run it by name"]
+fn detection_cost_on_the_medium_dam_break() {
+    let overrides = [("time.end".to_string(), "0.15".to_string())];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("shipped case is valid");
+    let (mut solver, _) =
+        build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("solver builds");
+    let end = case.time.end;
+    let (steps, step_seconds, samples, detect_seconds) = solver.in_pool(|s| {
+        let mut detector = Dilts2000::<f64, 2>::new();
+        let mut flags = vec![false; s.particles.len()];
+        let (mut steps, mut step_seconds, mut samples, mut detect_seconds) = (0u64, 0.0, 0u64, 0.0);
+        while s.time < end - 1e-12 {
+            let t0 = std::time::Instant::now();
+            s.step(end).expect("step");
+            step_seconds += t0.elapsed().as_secs_f64();
+            steps += 1;
+            if steps % 20 == 0 {
+                let p = &s.particles;
+                let input = SurfaceInput {
+                    n_fluid: p.n_fluid,
+                    x: &p.x,
+                    radius: &p.h0,
+                    walls: &s.walls,
+                    walls_cover: false,
+                    periodic: &s.periodic,
+                };
+                let t0 = std::time::Instant::now();
+                detector.detect(&input, &s.neighbours.chunks, &mut flags);
+                detect_seconds += t0.elapsed().as_secs_f64();
+                samples += 1;
+            }
+        }
+        (steps, step_seconds, samples, detect_seconds)
+    });
+    let per_step = step_seconds / steps as f64;
+    let per_detect = detect_seconds / samples.max(1) as f64;
+    println!(
+        "medium dam break to t = {end} s: {steps} steps, {:.2} ms a step, detection {:.3} ms \
+         ({:.1} % of a step; {samples} samples); {} surface particles at the end",
+        1e3 * per_step,
+        1e3 * per_detect,
+        100.0 * per_detect / per_step,
+        solver.surface_particles()
+    );
 }
