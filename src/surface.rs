@@ -34,7 +34,8 @@
 //! 3·10⁻⁴ rad in f32, 1.5·10⁻⁸ rad in f64) count as covered, so that rounding of
 //! positions cannot open a gap where two arcs meet. Interior particles usually stop
 //! early: a 64-sector bit mask collects the sectors that some arc covers completely
-//! and, once it is full, the circle is covered without any sort.
+//! and, once it is full, the circle is covered without any sort; neighbours closer
+//! than `r_i` (arcs wider than 120°) are taken first so that it fills soon.
 //!
 //! ## 3-D: a fixed set of directions
 //! The sphere is sampled by [`DIRECTIONS_3D`] points on a generalised spiral
@@ -362,17 +363,24 @@ fn uncovered_arc<T: Real, const D: usize>(
     let r_i = input.radius[i];
     arcs.clear();
     let mut mask = 0u64;
-    for &j in neighbours {
-        let j = j as usize;
-        // x_j − x_i, the direction from i to the covering disc.
-        let x_ji = input.periodic.separation(&input.x[j], &x_i);
-        match disc_cover(x_ji[0], x_ji[1], r_i, input.radius[j]) {
-            Cover::None => {}
-            Cover::All => return false,
-            Cover::Arc(start, end) => {
-                push_arc(start, end, arcs, &mut mask);
-                if mask == u64::MAX {
-                    return false;
+    // Near neighbours (closer than r_i) first: each covers an arc of more than 120°,
+    // and in the bulk a handful of them fill the mask before the rest is looked at.
+    for near in [true, false] {
+        for &j in neighbours {
+            let j = j as usize;
+            // x_j − x_i, the direction from i to the covering disc.
+            let x_ji = input.periodic.separation(&input.x[j], &x_i);
+            if (x_ji.norm_squared() < r_i * r_i) != near {
+                continue;
+            }
+            match disc_cover(x_ji[0], x_ji[1], r_i, input.radius[j]) {
+                Cover::None => {}
+                Cover::All => return false,
+                Cover::Arc(start, end) => {
+                    push_arc(start, end, arcs, &mut mask);
+                    if mask == u64::MAX {
+                        return false;
+                    }
                 }
             }
         }
