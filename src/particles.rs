@@ -26,8 +26,12 @@ pub struct Particles<T: Real, const D: usize> {
     pub p: Vec<T>,
     /// Sound speed \[m/s\], from the equation of state.
     pub c: Vec<T>,
-    /// Smoothing length `h` \[m\].
+    /// Smoothing length `h` \[m\]: `h0`, or `k · h0` for a free-surface particle
+    /// under the surface treatment ([`crate::surface::SurfaceTreatment`]).
     pub h: Vec<T>,
+    /// Base smoothing length `h0` \[m\], the `h` the particle was created with; the
+    /// radius of its circle (sphere) in free-surface detection.
+    pub h0: Vec<T>,
     /// Mass \[kg\] (per unit length in 2-D).
     pub m: Vec<T>,
     /// Wall index for boundary particles, [`FLUID`] for fluid ones.
@@ -55,6 +59,9 @@ pub struct Particles<T: Real, const D: usize> {
     pub du: Vec<T>,
     /// Whether a fluid particle has ever left the tank.
     pub leaked: Vec<bool>,
+    /// Whether a fluid particle was on the free surface at the latest detection
+    /// (always `false` for boundary particles and when detection is off).
+    pub surface: Vec<bool>,
 }
 
 /// A particle to add to a store: initial position, velocity, density, mass, h.
@@ -105,6 +112,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
         s.u_half = vec![T::zero(); n];
         s.du = vec![T::zero(); n];
         s.leaked = vec![false; n];
+        s.h0 = s.h.clone();
+        s.surface = vec![false; n];
         s
     }
 
@@ -153,6 +162,8 @@ impl<T: Real, const D: usize> Particles<T, D> {
         permute_in_place(&mut self.u_half, order, done);
         permute_in_place(&mut self.du, order, done);
         permute_in_place(&mut self.leaked, order, done);
+        permute_in_place(&mut self.h0, order, done);
+        permute_in_place(&mut self.surface, order, done);
     }
 }
 

@@ -12,6 +12,7 @@ use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, V
 use crate::physics::{ArtificialViscosity, Physics};
 use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
 use crate::solver::{EnergyBudget, Parallelism, Solver, StepError, TimeStepping};
+use crate::surface::SurfaceTreatment;
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -156,6 +157,8 @@ pub struct RunSummary {
     pub gate_stuck_particles: Option<usize>,
     /// Largest x reached by the bore front \[m\] (dam break).
     pub front_x: f64,
+    /// Fluid particles flagged as free surface at the end (0 without detection).
+    pub surface_particles: usize,
     /// VTK frames written.
     pub frames: usize,
     /// PNG pictures written, relative to the output folder.
@@ -293,7 +296,12 @@ pub fn scene_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     case: &Case,
     eos: &Tait<T>,
 ) -> crate::scene::Scene<T, D> {
-    match channel_layout_of::<K>(case, 1.0) {
+    let largest_h_factor = if case.surface.detect {
+        case.surface.h_factor
+    } else {
+        1.0
+    };
+    match channel_layout_of::<K>(case, largest_h_factor) {
         Some(layout) => layout.build::<T, D, K, B>(eos),
         None => layout_of(case).build::<T, D, K, B>(eos, case.fluid.gravity),
     }
@@ -393,6 +401,11 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
     solver.container = Some(scene.container);
     solver.periodic = scene.periodic;
+    solver.surface = SurfaceTreatment {
+        detect: case.surface.detect,
+        h_factor: T::lit(case.surface.h_factor),
+        every: case.surface.every,
+    };
     Ok((solver, scene))
 }
 
@@ -423,6 +436,10 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             ("h".into(), field(&p.h)),
             ("kind".into(), kind),
             ("id".into(), p.id.iter().map(|&i| f64::from(i)).collect()),
+            (
+                "surface".into(),
+                p.surface.iter().map(|&s| f64::from(u8::from(s))).collect(),
+            ),
         ],
     }
 }
@@ -512,7 +529,7 @@ pub fn stuck_to_gate<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         .collect()
 }
 
-const CSV_COLUMNS: [&str; 16] = [
+const CSV_COLUMNS: [&str; 17] = [
     "time",
     "dt",
     "steps",
@@ -529,6 +546,7 @@ const CSV_COLUMNS: [&str; 16] = [
     "moving_wall_work",
     "total_energy",
     "energy_deviation_percent",
+    "surface_particles",
 ];
 
 fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
@@ -620,6 +638,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
                 e.moving_wall_work,
                 e.total(),
                 deviation,
+                solver.surface_particles() as f64,
             ])?;
         }
         if frame_due {
@@ -632,7 +651,14 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             let style = PictureStyle {
                 width_px: 1600,
                 bounds: picture_bounds,
-                title: format!("{}: t = {:.3} s", case.name, solver.time),
+                title: if solver.surface.detect {
+                    format!(
+                        "{}: t = {:.3} s (red: free-surface particles)",
+                        case.name, solver.time
+                    )
+                } else {
+                    format!("{}: t = {:.3} s", case.name, solver.time)
+                },
                 max_speed: Some(max_speed_scale),
             };
             output::render_particles(&out.join(&name), &frame_of(solver), &is_boundary, &style)?;
@@ -737,6 +763,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             .max(d.energy.deviation_percent(&initial_energy).abs()),
         mean_speed: d.mean_speed,
         front_x: d.front_x,
+        surface_particles: solver.surface_particles(),
         gate_stuck_particles: gate_check.map(|g| g.worst),
         frames,
         pictures,

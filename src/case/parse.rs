@@ -8,7 +8,7 @@
 
 use super::{
     ArtificialViscosity, Case, CaseError, Channel, DamBreak, Eos, Film, Fluid, Geometry,
-    GeometryKind, Hydrostatic, Name, Output, Resolution, Time, Walls,
+    GeometryKind, Hydrostatic, Name, Output, Resolution, Surface, Time, Walls,
 };
 use toml::{Table, Value};
 
@@ -27,6 +27,7 @@ const TOP: &[&str] = &[
     "artificial_viscosity",
     "walls",
     "time",
+    "surface",
     "output",
 ];
 const DAM_BREAK: &[&str] = &[
@@ -48,6 +49,7 @@ const EOS: &[&str] = &["gamma", "stiffness", "stiffness_factor", "sound_speed"];
 const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
 const WALLS: &[&str] = &["lj_factor", "lj_strength", "beta_max"];
 const TIME: &[&str] = &["end", "cfl", "dt"];
+const SURFACE: &[&str] = &["detect", "h_factor", "every"];
 const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png"];
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
@@ -78,6 +80,7 @@ fn section_keys(section: &str) -> Option<Vec<&'static str>> {
         "artificial_viscosity" => ARTIFICIAL_VISCOSITY,
         "walls" => WALLS,
         "time" => TIME,
+        "surface" => SURFACE,
         "output" => OUTPUT,
         _ => return None,
     };
@@ -94,6 +97,7 @@ const fn is_section(key: &str) -> bool {
             | b"artificial_viscosity"
             | b"walls"
             | b"time"
+            | b"surface"
             | b"output"
     )
 }
@@ -469,6 +473,23 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     };
     s.finish()?;
 
+    let mut s = top.section("surface", SURFACE)?;
+    let every = s.opt_int("every")?.unwrap_or(1);
+    let surface = Surface {
+        detect: s.bool_or("detect", true)?,
+        h_factor: s.f64_or("h_factor", 2.0)?,
+        every: u64::try_from(every)
+            .ok()
+            .filter(|&n| n >= 1)
+            .ok_or_else(|| {
+                CaseError::invalid(
+                    "surface.every",
+                    format!("must be an integer >= 1 (got {every})"),
+                )
+            })?,
+    };
+    s.finish()?;
+
     let mut s = top.section("output", OUTPUT)?;
     let default_snapshots: &[f64] = if geometry.kind() == GeometryKind::DamBreak {
         &PAPER_SNAPSHOTS
@@ -499,6 +520,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         artificial_viscosity,
         walls,
         time,
+        surface,
         output,
     })
 }

@@ -101,9 +101,6 @@ impl FilmRow {
 
 /// Free-surface treatment for a row: detection on, `h* = factor · h`.
 fn surface_overrides(factor: f64) -> Vec<(String, String)> {
-    if factor >= 0.0 {
-        return Vec::new(); // MERGE-TODO: the [surface] keys land with the surface branch
-    }
     vec![
         ("surface.detect".to_owned(), "true".to_owned()),
         ("surface.h_factor".to_owned(), format!("{factor:?}")),
@@ -257,9 +254,9 @@ impl SolverTypes for RunFilm {
 }
 
 fn surface_count<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
-    _solver: &sphlab::solver::Solver<T, D, K, B>,
+    solver: &sphlab::solver::Solver<T, D, K, B>,
 ) -> usize {
-    0
+    solver.surface_particles()
 }
 
 /// Runs one row at one particle count.
