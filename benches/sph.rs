@@ -164,6 +164,7 @@ fn density_case<T: Real, const D: usize>(
     let lists = &s.neighbours.chunks;
     let mut drho = vec![T::zero(); s.particles.len()];
     let mut strain = vec![Tensor::<T, D>::zeros(); s.particles.len()];
+    let mut stress = vec![Tensor::<T, D>::zeros(); s.particles.len()];
     group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
     group.bench_function(id::<T, D>(n), |b| {
         b.iter(|| {
@@ -174,9 +175,10 @@ fn density_case<T: Real, const D: usize>(
                     lists,
                     &mut drho,
                     &mut strain,
+                    &mut stress,
                 );
             });
-            black_box((&drho, &strain));
+            black_box((&drho, &strain, &stress));
         });
     });
 }

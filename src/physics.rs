@@ -9,7 +9,7 @@
 
 use crate::boundary::{BoundaryModel, Wall, WallParams};
 use crate::eos::Tait;
-use crate::kernel::Kernel;
+use crate::kernel::{Kernel, KernelAt};
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
 use crate::viscosity::{ViscosityOperator, ViscousPair};
 use crate::{Real, Tensor, Vector};
@@ -96,6 +96,12 @@ pub struct Fields<'a, T: Real, const D: usize> {
     pub depth: &'a [T],
     /// Strain rates (read by pass B).
     pub strain: &'a [Tensor<T, D>],
+    /// `p/ρ²` of every particle ([`particle_terms`]).
+    pub pressure_term: &'a [T],
+    /// `m/ρ` of every particle ([`particle_terms`]).
+    pub volume: &'a [T],
+    /// `ε/ρ²` of every particle (written by pass A, read by pass B).
+    pub stress: &'a [Tensor<T, D>],
     /// Wall geometry.
     pub walls: &'a [Wall<T, D>],
     /// Periodic axes.
@@ -112,23 +118,34 @@ struct Pair<T: Real, const D: usize> {
 }
 
 /// `x_ij` (minimum image), `r`, `h_ij = (h_i + h_j)/2` and `∇_i W_ij` for particle `i`
-/// at `x_i` with smoothing length `h_i` and its neighbour `j`; `None` for coincident
-/// particles, which exert no force (the kernel gradient vanishes at r = 0).
+/// at `x_i` with smoothing length `h_i` (and its kernel `kernel_i`) and its neighbour
+/// `j`; `None` for coincident particles, which exert no force (the kernel gradient
+/// vanishes at r = 0).
 #[inline(always)]
 fn pair<T: Real, const D: usize, K: Kernel>(
     f: &Fields<'_, T, D>,
     x_i: &Vector<T, D>,
     h_i: T,
+    kernel_i: &KernelAt<T, D, K>,
     j: usize,
 ) -> Option<Pair<T, D>> {
     let x_ij = f.periodic.separation(x_i, &f.x[j]);
     let r2 = x_ij.norm_squared();
     let r = r2.sqrt();
-    let h_ij = (h_i + f.h[j]) * T::lit(0.5);
+    let h_j = f.h[j];
+    let h_ij = (h_i + h_j) * T::lit(0.5);
     if r <= h_ij * T::lit(1e-9) {
         return None;
     }
-    let grad = x_ij * (K::at::<T, D>(h_ij).dw_dr(r) / r);
+    // Equal smoothing lengths (the usual case) give h_ij = h_i exactly, so i's kernel,
+    // built once per particle, stands in for the per-pair one (a division and a
+    // power saved per pair, the same bits).
+    let dw = if h_j == h_i {
+        kernel_i.dw_dr(r)
+    } else {
+        K::at::<T, D>(h_ij).dw_dr(r)
+    };
+    let grad = x_ij * (dw / r);
     Some(Pair {
         x_ij,
         r2,
@@ -138,14 +155,68 @@ fn pair<T: Real, const D: usize, K: Kernel>(
     })
 }
 
+/// The distance from a fluid particle to the walls of its boundary neighbours,
+/// remembered for the latest wall: neighbours of one wall come in runs, and the
+/// distance depends only on the fluid particle and the wall.
+struct WallDistance<T> {
+    wall: u16,
+    distance: T,
+}
+
+impl<T: Real> WallDistance<T> {
+    fn new() -> Self {
+        Self {
+            wall: crate::particles::FLUID,
+            distance: T::zero(),
+        }
+    }
+
+    #[inline(always)]
+    fn of<const D: usize>(&mut self, f: &Fields<'_, T, D>, x_i: &Vector<T, D>, j: usize) -> T {
+        let wall = f.wall[j];
+        if wall != self.wall {
+            self.wall = wall;
+            self.distance = f.walls[wall as usize].distance(x_i);
+        }
+        self.distance
+    }
+}
+
+/// The per-particle factors of the pair terms, evaluated once per particle instead
+/// of once per pair (the same operations, so the same bits): `p/ρ²` into
+/// `pressure_term` and `m/ρ` into `volume`.
+pub fn particle_terms<T: Real>(
+    m: &[T],
+    rho: &[T],
+    p: &[T],
+    pressure_term: &mut [T],
+    volume: &mut [T],
+) {
+    pressure_term
+        .par_chunks_mut(CHUNK)
+        .zip(volume.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (pressure_term, volume))| {
+            let base = c * CHUNK;
+            for (k, (pt, vol)) in pressure_term.iter_mut().zip(volume.iter_mut()).enumerate() {
+                let i = base + k;
+                *pt = p[i] / (rho[i] * rho[i]);
+                *vol = m[i] / rho[i];
+            }
+        });
+}
+
 /// Pass A: density rate (eq. 12) for every particle and, when `V` needs it, the
-/// deviatoric strain rate. Boundary particles gather from fluid neighbours only.
+/// deviatoric strain rate ε and `ε/ρ²` (`stress`, what pass B reads). Boundary
+/// particles gather from fluid neighbours only. Reads `f.volume`, not `f.strain` or
+/// `f.stress`.
 pub fn continuity_and_strain<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     lists: &[ChunkNeighbours],
     drho: &mut [T],
     strain: &mut [Tensor<T, D>],
+    stress: &mut [Tensor<T, D>],
 ) where
     T: Real,
     K: Kernel,
@@ -154,14 +225,19 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
 {
     drho.par_chunks_mut(CHUNK)
         .zip(strain.par_chunks_mut(CHUNK))
+        .zip(stress.par_chunks_mut(CHUNK))
         .zip(lists.par_iter())
         .enumerate()
-        .for_each(|(c, ((drho, strain), list))| {
-            for (k, (drho_i, strain_i)) in drho.iter_mut().zip(strain.iter_mut()).enumerate() {
+        .for_each(|(c, (((drho, strain), stress), list))| {
+            let outputs = drho.iter_mut().zip(strain.iter_mut()).zip(stress.iter_mut());
+            for (k, ((drho_i, strain_i), stress_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
                 *drho_i = d;
                 *strain_i = s;
+                if V::NEEDS_STRAIN {
+                    *stress_i = s / (f.rho[i] * f.rho[i]);
+                }
             }
         });
 }
@@ -183,12 +259,14 @@ where
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
+    let kernel_i = K::at::<T, D>(h_i);
     let fluid_i = i < f.n_fluid;
+    let mut wall_distance = WallDistance::new();
     let mut drho = T::zero();
     let mut grad_v = Tensor::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
-        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, j) else {
+        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j) else {
             continue;
         };
         let v_ij = v_i - f.v[j];
@@ -197,9 +275,8 @@ where
             // v_ji as the viscous terms see it: across a wall, the extrapolated
             // (no-slip) velocity of the boundary particle.
             let v_ji = if fluid_i && j >= f.n_fluid {
-                let wall = &f.walls[f.wall[j] as usize];
                 let d_a = if B::NEEDS_WALL_DISTANCE {
-                    wall.distance(&x_i)
+                    wall_distance.of(f, &x_i, j)
                 } else {
                     T::zero()
                 };
@@ -215,7 +292,7 @@ where
             } else {
                 -v_ij
             };
-            grad_v += (v_ji * (f.m[j] / f.rho[j])) * grad.transpose();
+            grad_v += (v_ji * f.volume[j]) * grad.transpose();
         }
     }
     let strain = if V::NEEDS_STRAIN {
@@ -279,15 +356,17 @@ where
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
+    let kernel_i = K::at::<T, D>(h_i);
     let rho_i = f.rho[i];
     let c_i = f.c[i];
-    let p_i = f.p[i] / (rho_i * rho_i);
-    let zero_strain = Tensor::<T, D>::zeros();
-    let strain_i = if V::NEEDS_STRAIN {
-        &f.strain[i]
+    let p_i = f.pressure_term[i];
+    let zero_stress = Tensor::<T, D>::zeros();
+    let stress_i = if V::NEEDS_STRAIN {
+        &f.stress[i]
     } else {
-        &zero_strain
+        &zero_stress
     };
+    let mut wall_distance = WallDistance::new();
     let mut acc = Vector::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
@@ -297,7 +376,7 @@ where
             r,
             h_ij,
             grad,
-        }) = pair::<T, D, K>(f, &x_i, h_i, j)
+        }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j)
         else {
             continue;
         };
@@ -313,12 +392,12 @@ where
             T::zero()
         };
         let m_j = f.m[j];
-        acc -= grad * (m_j * (p_i + f.p[j] / (rho_j * rho_j) + pi_ij));
+        acc -= grad * (m_j * (p_i + f.pressure_term[j] + pi_ij));
         let boundary_j = j >= f.n_fluid;
         if V::NEEDS_STRAIN || V::NEEDS_VELOCITY {
             let v_visc = if V::NEEDS_VELOCITY && boundary_j {
                 let d_a = if B::NEEDS_WALL_DISTANCE {
-                    f.walls[f.wall[j] as usize].distance(&x_i)
+                    wall_distance.of(f, &x_i, j)
                 } else {
                     T::zero()
                 };
@@ -335,11 +414,11 @@ where
                 rho_i,
                 rho_j,
                 m_j,
-                strain_i,
-                strain_j: if V::NEEDS_STRAIN {
-                    &f.strain[j]
+                stress_i,
+                stress_j: if V::NEEDS_STRAIN {
+                    &f.stress[j]
                 } else {
-                    &zero_strain
+                    &zero_stress
                 },
             };
             acc += V::acceleration(&pair, phys.mu);

@@ -125,6 +125,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub reorder_every: u64,
     order: Vec<u32>,
     done: Vec<bool>,
+    // Per-particle factors of the pair terms (see `physics::particle_terms`),
+    // recomputed every evaluation, so never permuted.
+    pressure_term: Vec<T>,
+    volume: Vec<T>,
+    stress: Vec<crate::Tensor<T, D>>,
     dt_prev: T,
     par: std::sync::Arc<Parallelism>,
     policy: PhantomData<(K, B)>,
@@ -164,6 +169,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             reorder_every: 25,
             order: Vec::new(),
             done: Vec::new(),
+            pressure_term: Vec::new(),
+            volume: Vec::new(),
+            stress: Vec::new(),
             dt_prev: T::zero(),
             par: std::sync::Arc::new(par),
             policy: PhantomData,
@@ -249,6 +257,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             wall: &p.wall,
             depth: &p.depth,
             strain: &p.strain,
+            pressure_term: &self.pressure_term,
+            volume: &self.volume,
+            stress: &self.stress,
             walls: &self.walls,
             periodic: &self.periodic,
         }
@@ -258,8 +269,20 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         // Each pass's outputs are moved out of the store (only the vector headers
         // move) while the pass reads the rest through `fields()`. Pass A computes the
         // strain rates and reads none, so it may see them moved out.
+        let n = self.particles.len();
+        self.pressure_term.resize(n, T::zero());
+        self.volume.resize(n, T::zero());
+        self.stress.resize(n, crate::Tensor::zeros());
+        {
+            let p = &self.particles;
+            let (pressure_term, volume) = (&mut self.pressure_term, &mut self.volume);
+            self.par.install(|| {
+                physics::particle_terms(&p.m, &p.rho, &p.p, pressure_term, volume);
+            });
+        }
         let mut drho = std::mem::take(&mut self.particles.drho);
         let mut strain = std::mem::take(&mut self.particles.strain);
+        let mut stress = std::mem::take(&mut self.stress);
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             physics::continuity_and_strain::<T, D, K, B, V>(
@@ -268,10 +291,12 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 lists,
                 &mut drho,
                 &mut strain,
+                &mut stress,
             );
         });
         self.particles.drho = drho;
         self.particles.strain = strain;
+        self.stress = stress;
         let mut dv = std::mem::take(&mut self.particles.dv);
         let lists = &self.neighbours.chunks;
         self.par.install(|| {

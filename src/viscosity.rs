@@ -28,10 +28,11 @@ pub struct ViscousPair<'a, T: Real, const D: usize> {
     pub rho_j: T,
     /// Mass of j.
     pub m_j: T,
-    /// Strain rates of i and j (zero when the operator does not need them).
-    pub strain_i: &'a Tensor<T, D>,
-    /// Strain rate of j.
-    pub strain_j: &'a Tensor<T, D>,
+    /// `ε_i/ρ_i²`, the strain rate of i over its density squared (zero when the
+    /// operator does not need it).
+    pub stress_i: &'a Tensor<T, D>,
+    /// `ε_j/ρ_j²`.
+    pub stress_j: &'a Tensor<T, D>,
 }
 
 /// A viscosity operator: the viscous acceleration one neighbour gives a fluid particle.
@@ -57,9 +58,7 @@ impl ViscosityOperator for DeviatoricStress {
 
     #[inline(always)]
     fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
-        let stress =
-            pair.strain_i / (pair.rho_i * pair.rho_i) + pair.strain_j / (pair.rho_j * pair.rho_j);
-        stress * pair.grad_w * (pair.m_j * mu)
+        (pair.stress_i + pair.stress_j) * pair.grad_w * (pair.m_j * mu)
     }
 }
 
