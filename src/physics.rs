@@ -383,11 +383,14 @@ where
         let rho_j = f.rho[j];
         let v_ij = v_i - f.v[j];
         let vr = v_ij.dot(&x_ij);
+        // Evaluated for every pair and selected, not branched on: approaching and
+        // receding neighbours alternate unpredictably.
+        let mu_ij = h_ij * vr / (r2 + av.epsilon * av.epsilon * h_ij * h_ij);
+        let c_mean = (c_i + f.c[j]) * half;
+        let rho_mean = (rho_i + rho_j) * half;
+        let pi_approaching = (-av.alpha * c_mean * mu_ij + av.beta * mu_ij * mu_ij) / rho_mean;
         let pi_ij = if vr < T::zero() {
-            let mu_ij = h_ij * vr / (r2 + av.epsilon * av.epsilon * h_ij * h_ij);
-            let c_mean = (c_i + f.c[j]) * half;
-            let rho_mean = (rho_i + rho_j) * half;
-            (-av.alpha * c_mean * mu_ij + av.beta * mu_ij * mu_ij) / rho_mean
+            pi_approaching
         } else {
             T::zero()
         };

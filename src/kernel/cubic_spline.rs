@@ -30,14 +30,16 @@ impl Kernel for CubicSpline {
 
     #[inline(always)]
     fn df<T: Real>(q: T) -> T {
-        let two = T::lit(2.0);
+        // Both pieces evaluated and one selected: the pair loops see q on both sides
+        // of 1 in no predictable order, and a select costs less than a mispredicted
+        // branch. `max` makes the outer piece vanish for q ≥ 2.
+        let s = (T::lit(2.0) - q).max(T::zero());
+        let outer = T::lit(-0.5) * s * s;
+        let inner = q * (T::lit(1.5) * q - T::lit(2.0));
         if q <= T::one() {
-            q * (T::lit(1.5) * q - two)
-        } else if q < two {
-            let s = two - q;
-            T::lit(-0.5) * s * s
+            inner
         } else {
-            T::zero()
+            outer
         }
     }
 }
