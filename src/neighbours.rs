@@ -125,6 +125,13 @@ impl ChunkNeighbours {
 pub struct Neighbours<T: Real, const D: usize> {
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    // Positions and smoothing lengths in `sorted` order, so that the candidates of a
+    // stencil row are read from contiguous memory.
+    sorted_x: Vec<Vector<T, D>>,
+    sorted_h: Vec<T>,
+    // Every particle has the same smoothing length (the usual case): the reach of
+    // every pair is one constant.
+    uniform_h: Option<T>,
     cell_of: Vec<u32>,
     dims: Vec<usize>,
     origin: Vec<T>,
@@ -156,9 +163,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     ) -> Result<(), GridError> {
         let n = x.len();
         let h_max = h.iter().fold(T::zero(), |a, &b| a.max(b));
+        let h_min = h.iter().fold(h_max, |a, &b| a.min(b));
+        self.uniform_h = (h_min == h_max).then_some(h_max);
         let cell = support * h_max;
         self.layout(x, cell, periodic)?;
-        self.sort_into_cells(x);
+        self.sort_into_cells(x, h);
 
         let n_chunks = n.div_ceil(CHUNK);
         self.chunks.resize_with(n_chunks, ChunkNeighbours::default);
@@ -184,24 +193,40 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         cell: T,
         periodic: &Periodicity<T, D>,
     ) -> Result<(), GridError> {
-        let mut lo = [T::zero(); D];
-        let mut hi = [T::zero(); D];
-        for k in 0..D {
-            lo[k] = T::max_value().unwrap_or_else(|| T::lit(1e30));
-            hi[k] = -lo[k];
+        if let Some(i) = x
+            .par_iter()
+            .position_first(|xi| !xi.iter().all(|c| c.finite()))
+        {
+            return Err(GridError::NonFinite {
+                particle: i,
+                position: x[i].iter().map(|c| c.to_f64()).collect(),
+            });
         }
-        for (i, xi) in x.iter().enumerate() {
-            if !xi.iter().all(|c| c.finite()) {
-                return Err(GridError::NonFinite {
-                    particle: i,
-                    position: xi.iter().map(|c| c.to_f64()).collect(),
-                });
-            }
-            for k in 0..D {
-                lo[k] = lo[k].min(xi[k]);
-                hi[k] = hi[k].max(xi[k]);
-            }
-        }
+        let big = T::max_value().unwrap_or_else(|| T::lit(1e30));
+        // Minima and maxima are exact in any order, so the reduction is reproducible.
+        let (lo, hi) = x
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut lo = [big; D];
+                let mut hi = [-big; D];
+                for xi in chunk {
+                    for k in 0..D {
+                        lo[k] = lo[k].min(xi[k]);
+                        hi[k] = hi[k].max(xi[k]);
+                    }
+                }
+                (lo, hi)
+            })
+            .reduce(
+                || ([big; D], [-big; D]),
+                |(mut lo, mut hi), (lo2, hi2)| {
+                    for k in 0..D {
+                        lo[k] = lo[k].min(lo2[k]);
+                        hi[k] = hi[k].max(hi2[k]);
+                    }
+                    (lo, hi)
+                },
+            );
         self.dims.clear();
         self.origin.clear();
         self.width.clear();
@@ -254,15 +279,22 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         idx
     }
 
-    fn sort_into_cells(&mut self, x: &[Vector<T, D>]) {
+    fn sort_into_cells(&mut self, x: &[Vector<T, D>], h: &[T]) {
         let n_cells: usize = self.dims.iter().product();
         self.cell_start.clear();
         self.cell_start.resize(n_cells + 1, 0);
-        self.cell_of.clear();
-        for xi in x {
-            let c = self.linear(&self.cell_coords(xi));
-            self.cell_of.push(c as u32);
-        }
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.resize(x.len(), 0);
+        let grid = &*self;
+        cell_of
+            .par_chunks_mut(CHUNK)
+            .zip(x.par_chunks(CHUNK))
+            .for_each(|(cells, xs)| {
+                for (c, xi) in cells.iter_mut().zip(xs) {
+                    *c = grid.linear(&grid.cell_coords(xi)) as u32;
+                }
+            });
+        self.cell_of = cell_of;
         for &c in &self.cell_of {
             self.cell_start[c as usize + 1] += 1;
         }
@@ -282,6 +314,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             self.cell_start[c] = self.cell_start[c - 1];
         }
         self.cell_start[0] = 0;
+        self.sorted_x.clear();
+        self.sorted_x
+            .extend(self.sorted.iter().map(|&i| x[i as usize]));
+        self.sorted_h.clear();
+        if self.uniform_h.is_none() {
+            self.sorted_h
+                .extend(self.sorted.iter().map(|&i| h[i as usize]));
+        }
     }
 
     /// Appends the neighbours of particle `i` to `out`.
@@ -306,19 +346,35 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let x_i = x[i];
         let half_support = support * T::lit(0.5);
         let h_i = h[i];
+        // `half_support · (h_i + h_j)` with h_j = h_i: the same bits as per pair.
+        let uniform_reach = self.uniform_h.map(|h| half_support * (h + h));
         let wrap_x = periodic.axes[0].is_some();
         let n0 = self.dims[0] as i64;
+        let i = i as u32;
+        let n_fluid = n_fluid as u32;
+        let open = !periodic.any();
         let mut visit = |first_cell: usize, last_cell: usize| {
             let run = self.cell_start[first_cell] as usize..self.cell_start[last_cell + 1] as usize;
-            for &j in &self.sorted[run] {
-                let j = j as usize;
-                if j == i || (i_is_boundary && j >= n_fluid) {
-                    continue;
+            let (ids, xs) = (&self.sorted[run.clone()], &self.sorted_x[run.clone()]);
+            let wanted = |j: u32| (j != i) & !(i_is_boundary & (j >= n_fluid));
+            match uniform_reach {
+                // The common case gets its own loop: plain differences, one reach.
+                Some(reach) if open => {
+                    let reach2 = reach * reach;
+                    keep_near(ids, xs, out, |k, x_j| {
+                        ((x_i - x_j).norm_squared() <= reach2) & wanted(ids[k])
+                    });
                 }
-                let x_ij = periodic.separation(&x_i, &x[j]);
-                let reach = half_support * (h_i + h[j]);
-                if x_ij.norm_squared() <= reach * reach {
-                    out.push(j as u32);
+                _ => {
+                    let hs = &self.sorted_h[if uniform_reach.is_some() { 0..0 } else { run }];
+                    keep_near(ids, xs, out, |k, x_j| {
+                        let reach = match uniform_reach {
+                            Some(reach) => reach,
+                            None => half_support * (h_i + hs[k]),
+                        };
+                        let r2 = periodic.separation(&x_i, x_j).norm_squared();
+                        (r2 <= reach * reach) & wanted(ids[k])
+                    });
                 }
             }
         };
@@ -376,6 +432,29 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 .filter(|&i| (i as usize) >= n_fluid),
         );
     }
+}
+
+/// Appends to `out` the candidates `ids[k]` for which `keep(k, &xs[k])` holds.
+///
+/// Every candidate is written and the cursor advanced only for a kept one: about a
+/// third of the candidates are neighbours, in no predictable order, so a branch per
+/// candidate would mispredict often.
+#[inline(always)]
+fn keep_near<T: Real, const D: usize>(
+    ids: &[u32],
+    xs: &[Vector<T, D>],
+    out: &mut Vec<u32>,
+    keep: impl Fn(usize, &Vector<T, D>) -> bool,
+) {
+    let base = out.len();
+    out.resize(base + ids.len(), 0);
+    let slots = &mut out[base..];
+    let mut kept = 0;
+    for (k, (&j, x_j)) in ids.iter().zip(xs).enumerate() {
+        slots[kept] = j;
+        kept += usize::from(keep(k, x_j));
+    }
+    out.truncate(base + kept);
 }
 
 fn scattered<T: Real, const D: usize>(x: &[Vector<T, D>]) -> GridError {
