@@ -146,6 +146,22 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         self.chunks.iter().map(|c| c.list.len()).sum()
     }
 
+    /// Heap bytes held by the grid and the lists (capacities, not lengths).
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let lists: usize = self
+            .chunks
+            .iter()
+            .map(|c| (c.start.capacity() + c.list.capacity()) * size_of::<u32>())
+            .sum();
+        lists
+            + self.chunks.capacity() * size_of::<ChunkNeighbours>()
+            + (self.cell_start.capacity() + self.sorted.capacity() + self.cell_of.capacity())
+                * size_of::<u32>()
+            + self.sorted_x.capacity() * size_of::<Vector<T, D>>()
+            + self.sorted_h.capacity() * size_of::<T>()
+    }
+
     /// Rebuilds the grid and the lists for positions `x`, smoothing lengths `h`,
     /// support factor `support` (in units of h), with particles `n_fluid..` treated
     /// as boundary particles.

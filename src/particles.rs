@@ -108,6 +108,29 @@ impl<T: Real, const D: usize> Particles<T, D> {
         self.x.is_empty()
     }
 
+    /// Heap bytes held by the per-particle arrays (capacities, not lengths).
+    pub fn heap_bytes(&self) -> usize {
+        fn bytes<V>(v: &Vec<V>) -> usize {
+            v.capacity() * std::mem::size_of::<V>()
+        }
+        bytes(&self.x)
+            + bytes(&self.v)
+            + bytes(&self.rho)
+            + bytes(&self.p)
+            + bytes(&self.c)
+            + bytes(&self.h)
+            + bytes(&self.m)
+            + bytes(&self.wall)
+            + bytes(&self.depth)
+            + bytes(&self.id)
+            + bytes(&self.v_half)
+            + bytes(&self.rho_half)
+            + bytes(&self.drho)
+            + bytes(&self.dv)
+            + bytes(&self.strain)
+            + bytes(&self.leaked)
+    }
+
     /// Number of boundary particles.
     pub fn n_boundary(&self) -> usize {
         self.len() - self.n_fluid

@@ -78,6 +78,19 @@ pub enum StepError {
     },
 }
 
+/// Wall-clock time spent in each phase of [`Solver::step`], summed over the steps
+/// taken: one `Instant` read per phase per step, so keeping it costs nothing
+/// measurable.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Reordering by cell and the neighbour grid and lists.
+    pub neighbours: std::time::Duration,
+    /// The pair passes (density rate, strain rate, acceleration).
+    pub forces: std::time::Duration,
+    /// Δt, the predictor–corrector update, the equation of state and the checks.
+    pub integration: std::time::Duration,
+}
+
 /// Which limit set the latest Δt.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum StepLimit {
@@ -123,6 +136,8 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// Particles are reordered by cell every this many steps (0: never), so that
     /// neighbours sit close together in memory.
     pub reorder_every: u64,
+    /// Time per phase, summed over the steps taken.
+    pub phase_times: PhaseTimes,
     order: Vec<u32>,
     done: Vec<bool>,
     // Per-particle factors of the pair terms (see `physics::particle_terms`),
@@ -167,6 +182,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             pair_interactions: 0,
             last_dt: (0.0, StepLimit::Courant),
             reorder_every: 25,
+            phase_times: PhaseTimes::default(),
             order: Vec::new(),
             done: Vec::new(),
             pressure_term: Vec::new(),
@@ -224,6 +240,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     pub fn evaluate_rates(&mut self) -> Result<(), StepError> {
         let support = T::lit(K::SUPPORT);
         let time = self.time;
+        let started = std::time::Instant::now();
         let Self {
             particles: p,
             neighbours,
@@ -234,12 +251,27 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| neighbours.rebuild(&p.x, &p.h, p.n_fluid, support, periodic))
             .map_err(|source| StepError::Grid { time, source })?;
         self.pair_interactions += self.neighbours.pair_count() as u64;
+        let listed = std::time::Instant::now();
+        self.phase_times.neighbours += listed - started;
         match self.viscosity {
             Viscosity::Tensor => self.rates::<DeviatoricStress>(),
             Viscosity::Laplacian => self.rates::<Morris1997Laplacian>(),
             Viscosity::None => self.rates::<Inviscid>(),
         }
+        self.phase_times.forces += listed.elapsed();
         Ok(())
+    }
+
+    /// Heap bytes the solver holds: the particle store, the neighbour grid and lists,
+    /// and the per-particle scratch of the pair passes and of reordering.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.particles.heap_bytes()
+            + self.neighbours.heap_bytes()
+            + (self.pressure_term.capacity() + self.volume.capacity()) * size_of::<T>()
+            + self.stress.capacity() * size_of::<crate::Tensor<T, D>>()
+            + self.order.capacity() * size_of::<u32>()
+            + self.done.capacity()
     }
 
     /// The read-only view of the state that the pair passes take.
@@ -365,13 +397,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// # Errors
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
+        let started = std::time::Instant::now();
         if self.reorder_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.reorder_every)
         {
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
             self.particles.permute(&self.order, &mut self.done);
         }
+        self.phase_times.neighbours += started.elapsed();
         self.evaluate_rates()?;
+        let integrating = std::time::Instant::now();
         let (allowed, limit) = self.allowed_dt();
         self.last_dt = (allowed.to_f64(), limit);
         let remaining = t_limit - self.time;
@@ -384,7 +419,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.time += dt.to_f64();
         self.steps += 1;
         self.update_pressure();
-        self.check()
+        let checked = self.check();
+        self.phase_times.integration += integrating.elapsed();
+        checked
     }
 
     fn advance(&mut self, dt: T) {

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# PySPH side by side: installs PySPH 1.0b2 from PyPI into a virtual environment,
+# runs its 2-D WCSPH dam break (pysph.examples.dam_break_2d, with h and mass set for
+# the chosen spacing, see scripts/pysph_dam_break.py) and sphlab's wet-bed dam break
+# at a matching resolution (about 15 000 fluid particles each) on the same machine,
+# one after the other, and prints both throughputs in particle-steps per second
+# ((fluid + boundary particles) x steps / seconds of stepping) and their ratio.
+#
+# Not part of .ci/run: it needs the network (PyPI) and a C compiler, and its timings
+# depend on the machine. Usage:
+#
+#   scripts/pysph_compare.sh [--threads N] [--end T] [--venv DIR] [--out DIR]
+#
+# Defaults: 2 threads, 0.05 s simulated in both codes (after a warm-up run of PySPH
+# that compiles its generated code), venv in target/pysph-venv, output in
+# target/pysph-compare.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+threads=2
+end=0.05
+venv=target/pysph-venv
+out=target/pysph-compare
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --threads) threads=$2; shift 2 ;;
+    --end) end=$2; shift 2 ;;
+    --venv) venv=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    *) echo "unknown option $1" >&2; exit 2 ;;
+  esac
+done
+mkdir -p "$out"
+python=${PYTHON:-python3}
+
+if [ ! -x "$venv/bin/python" ]; then
+  echo "== creating $venv and installing PySPH 1.0b2 from PyPI"
+  "$python" -m venv "$venv"
+  "$venv/bin/pip" install --quiet --upgrade pip 'setuptools<70' wheel
+  # PySPH 1.0b2's setup.py imports numpy, Cython and mako at build time.
+  "$venv/bin/pip" install --quiet 'numpy<2' 'cython<3' mako
+  "$venv/bin/pip" install --no-build-isolation 'pysph==1.0b2'
+fi
+
+echo "== load before: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "== PySPH dam_break_2d, $threads OpenMP threads, to t = $end s"
+export OMP_NUM_THREADS=$threads
+# A short run first, so that PySPH compiles its generated code before the timed run.
+"$venv/bin/python" scripts/pysph_dam_break.py --tf 0.002 --out "$out/pysph-warmup" \
+  --json "$out/pysph-warmup.json" > "$out/pysph-warmup.log" 2>&1
+"$venv/bin/python" scripts/pysph_dam_break.py --tf "$end" --out "$out/pysph" \
+  --json "$out/pysph.json" > "$out/pysph.log" 2>&1
+
+echo "== sphlab wet-bed dam break, fine preset, 1 m tank, $threads threads, to t = $end s"
+cargo build --release --quiet --bin sphlab
+target_dir=$(cargo metadata --format-version 1 --no-deps | "$python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')
+"$target_dir/release/sphlab" run cases/dam_break_wet_bed.toml --out "$out/sphlab" --quiet \
+  --threads "$threads" --set resolution.preset=fine --set geometry.tank_length=1.0 \
+  --set time.end="$end" --set output.vtk=false --set output.png=false
+
+echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+"$python" - "$out/pysph.json" "$out/sphlab/summary.json" <<'PY'
+import json, sys
+pysph = json.load(open(sys.argv[1]))
+ours = json.load(open(sys.argv[2]))
+ours_n = ours["fluid_particles"] + ours["boundary_particles"]
+print(f"PySPH 1.0b2: {pysph['fluid_particles']} fluid + {pysph['boundary_particles']} boundary, "
+      f"{pysph['steps']} steps in {pysph['seconds']:.2f} s: "
+      f"{pysph['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s")
+print(f"sphlab:      {ours['fluid_particles']} fluid + {ours['boundary_particles']} boundary, "
+      f"{ours['steps']} steps in {ours['solver_seconds']:.2f} s: "
+      f"{ours['particle_steps_per_s'] / 1e6 if 'particle_steps_per_s' in ours else ours['particle_steps_per_second'] / 1e6:.3f} M particle-steps/s")
+ratio = ours["particle_steps_per_second"] / pysph["particle_steps_per_s"]
+print(f"sphlab / PySPH = {ratio:.2f}")
+PY

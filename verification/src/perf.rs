@@ -1,0 +1,523 @@
+//! Throughput report: how fast the solver runs, where the time goes, and how the
+//! cost per step grows with the particle count.
+//!
+//! Two parts:
+//!
+//! - **The dam break** ([`dam_break_row`]): the default wet-bed case at each preset
+//!   (coarse, medium, fine) in f32 and f64 on 1 and 2 threads, run to a shortened end
+//!   time (0.1 s by default: gate lift and the start of the collapse), writing a VTK
+//!   frame every `output.frame_interval` as the real run does. Each row gives
+//!   particle-steps per second (`(fluid + boundary) · steps / solver seconds`),
+//!   interactions per second (neighbour-list entries evaluated, counted per particle
+//!   as DualSPHysics does), neighbours per particle, the time per phase
+//!   ([`sphlab::solver::PhaseTimes`] plus the frame output) and the solver's heap per
+//!   particle ([`sphlab::solver::Solver::heap_bytes`]).
+//! - **Scaling** ([`lattice_row`]): periodic jittered lattices (the benchmarks'
+//!   scene: Taylor–Green velocity, no walls, tensor viscosity, cubic spline,
+//!   h = 1.3 dx) of 10⁴, 10⁵ and 10⁶ particles in 2-D and about 10⁵ and 10⁶ in 3-D,
+//!   timing a few full steps after one warm-up step.
+//!
+//! Timings are wall-clock and depend on the machine and its load; the report records
+//! the load average before it starts. Nothing here is asserted on.
+
+use serde::Serialize;
+use sphlab::boundary::{BoundaryModel, Morris1997};
+use sphlab::case::{Case, DAM_BREAK_WET_BED};
+use sphlab::kernel::{CubicSpline, Kernel};
+use sphlab::output::VtkSeries;
+use sphlab::physics::Physics;
+use sphlab::run::{build_solver, dispatch, frame_of, RunError, SolverTypes};
+use sphlab::scene::PeriodicBox;
+use sphlab::solver::{Parallelism, Solver, TimeStepping};
+use sphlab::viscosity::Viscosity;
+use sphlab::Real;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Seconds per phase of a run.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct PhaseSeconds {
+    /// Reordering, neighbour grid and lists.
+    pub neighbours: f64,
+    /// The pair passes.
+    pub forces: f64,
+    /// Δt, the update, the equation of state and the checks.
+    pub integration: f64,
+    /// Writing the VTK frames.
+    pub output: f64,
+}
+
+/// One dam-break run.
+#[derive(Clone, Debug, Serialize)]
+pub struct PerfRow {
+    /// "coarse", "medium" or "fine".
+    pub preset: String,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// Boundary particles.
+    pub boundary_particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated end time \[s\].
+    pub end_time: f64,
+    /// Wall-clock seconds in solver steps (output excluded).
+    pub solver_seconds: f64,
+    /// `(fluid + boundary) · steps / solver_seconds`.
+    pub particle_steps_per_s: f64,
+    /// Neighbour-list entries evaluated per second of solver time.
+    pub interactions_per_s: f64,
+    /// Mean neighbour-list entries per particle and step.
+    pub neighbours_per_particle: f64,
+    /// Time per phase.
+    pub phase_seconds: PhaseSeconds,
+    /// Solver heap at the end divided by all particles \[bytes\].
+    pub bytes_per_particle: f64,
+    /// Kinetic energy at the end \[J/m\], to compare precisions and versions.
+    pub kinetic_energy: f64,
+}
+
+/// Steps of one periodic lattice.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScalingRow {
+    /// 2 or 3.
+    pub dimension: usize,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Particles (all fluid).
+    pub fluid_particles: usize,
+    /// Timed steps.
+    pub steps: u64,
+    /// Wall-clock seconds per step.
+    pub seconds_per_step: f64,
+    /// Nanoseconds per particle and step.
+    pub ns_per_particle_step: f64,
+    /// `particles · steps / seconds`.
+    pub particle_steps_per_s: f64,
+    /// Neighbour-list entries evaluated per second.
+    pub interactions_per_s: f64,
+    /// Mean neighbour-list entries per particle.
+    pub neighbours_per_particle: f64,
+    /// Time per phase over the timed steps.
+    pub phase_seconds: PhaseSeconds,
+    /// Solver heap divided by particles \[bytes\].
+    pub bytes_per_particle: f64,
+}
+
+/// The whole report.
+#[derive(Clone, Debug, Serialize)]
+pub struct PerfReport {
+    /// Simulated end time of the dam-break rows \[s\].
+    pub end_time: f64,
+    /// Cores the operating system offers.
+    pub available_cores: usize,
+    /// `/proc/loadavg` (1, 5, 15 min) before the first run, where readable.
+    pub load_before: Option<String>,
+    /// The dam-break runs.
+    pub rows: Vec<PerfRow>,
+    /// The lattice runs.
+    pub scaling: Vec<ScalingRow>,
+    /// Peak resident set of the whole process (`VmHWM`) at the end \[bytes\], where
+    /// readable: an upper bound for the largest lattice.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// What the report covers.
+#[derive(Clone, Debug)]
+pub struct PerfOptions {
+    /// Simulated end time of the dam breaks \[s\].
+    pub end_time: f64,
+    /// Presets to run.
+    pub presets: Vec<String>,
+    /// Thread counts to run.
+    pub threads: Vec<usize>,
+    /// Lattice sites per axis, 2-D.
+    pub sites_2d: Vec<usize>,
+    /// Lattice sites per axis, 3-D.
+    pub sites_3d: Vec<usize>,
+    /// Where the dam breaks write their frames (removed afterwards).
+    pub scratch: PathBuf,
+}
+
+impl PerfOptions {
+    /// The default report: every preset, 1 and 2 threads, to 0.1 s; lattices of
+    /// 10⁴, 10⁵, 10⁶ (2-D) and 46³ ≈ 10⁵, 100³ = 10⁶ (3-D) particles.
+    pub fn standard(scratch: impl Into<PathBuf>) -> Self {
+        Self {
+            end_time: 0.1,
+            presets: ["coarse", "medium", "fine"].map(String::from).to_vec(),
+            threads: vec![1, 2],
+            sites_2d: vec![100, 316, 1000],
+            sites_3d: vec![46, 100],
+            scratch: scratch.into(),
+        }
+    }
+}
+
+impl PerfOptions {
+    /// A quick look (seconds, not minutes): the coarse preset only, lattices of 10⁴
+    /// (2-D) and 22³ (3-D) particles.
+    pub fn quick(scratch: impl Into<PathBuf>) -> Self {
+        Self {
+            presets: vec!["coarse".into()],
+            sites_2d: vec![100],
+            sites_3d: vec![22],
+            ..Self::standard(scratch)
+        }
+    }
+}
+
+/// Runs the dam break at `preset` in `precision` on `threads` threads to `end_time`,
+/// writing its frames under `scratch`.
+///
+/// # Errors
+/// [`RunError`] when the case cannot be built, the run diverges or a frame cannot be
+/// written.
+pub fn dam_break_row(
+    preset: &str,
+    precision: &str,
+    threads: usize,
+    end_time: f64,
+    scratch: &Path,
+) -> Result<PerfRow, RunError> {
+    let overrides = [
+        ("resolution.preset", preset.to_string()),
+        ("precision", precision.to_string()),
+        ("time.end", end_time.to_string()),
+    ]
+    .map(|(k, v)| (k.to_string(), v));
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)?;
+    let dir = scratch.join(format!("{preset}-{precision}-{threads}"));
+    let mut row = dispatch(&case, DamBreak { threads, dir: &dir })?;
+    row.preset = preset.into();
+    // The frames were only written to time the output phase.
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(row)
+}
+
+struct DamBreak<'a> {
+    threads: usize,
+    dir: &'a Path,
+}
+
+impl SolverTypes for DamBreak<'_> {
+    type Output = PerfRow;
+
+    fn call<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+        self,
+        case: &Case,
+    ) -> Result<PerfRow, RunError> {
+        let (mut solver, _) = build_solver::<T, D, K, B>(case, self.threads)?;
+        let mut vtk = VtkSeries::create(self.dir)?;
+        let end = case.time.end;
+        let interval = case.output.frame_interval;
+        let mut output = 0.0;
+        let mut solver_seconds = 0.0;
+        let mut frame = 0u64;
+        while solver.time < end - 1e-12 {
+            frame += 1;
+            let target = (frame as f64 * interval).min(end);
+            let started = Instant::now();
+            solver.in_pool(|s| {
+                while s.time < target - 1e-12 {
+                    s.step(target)?;
+                }
+                Ok::<_, RunError>(())
+            })?;
+            solver_seconds += started.elapsed().as_secs_f64();
+            let started = Instant::now();
+            vtk.write(&frame_of(&solver))?;
+            output += started.elapsed().as_secs_f64();
+        }
+        let n = solver.particles.len();
+        let mut row = summarise(&solver, solver_seconds, output);
+        row.precision = T::NAME.into();
+        row.end_time = solver.time;
+        row.kinetic_energy = solver.mechanical_energy().0;
+        row.bytes_per_particle = solver.heap_bytes() as f64 / n as f64;
+        Ok(row)
+    }
+}
+
+fn phases<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    output: f64,
+) -> PhaseSeconds {
+    PhaseSeconds {
+        neighbours: s.phase_times.neighbours.as_secs_f64(),
+        forces: s.phase_times.forces.as_secs_f64(),
+        integration: s.phase_times.integration.as_secs_f64(),
+        output,
+    }
+}
+
+fn summarise<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    solver_seconds: f64,
+    output: f64,
+) -> PerfRow {
+    let n = s.particles.len();
+    let seconds = solver_seconds.max(1e-9);
+    PerfRow {
+        preset: String::new(),
+        precision: T::NAME.into(),
+        threads: s.threads(),
+        fluid_particles: s.particles.n_fluid,
+        boundary_particles: s.particles.n_boundary(),
+        steps: s.steps,
+        end_time: s.time,
+        solver_seconds,
+        particle_steps_per_s: n as f64 * s.steps as f64 / seconds,
+        interactions_per_s: s.pair_interactions as f64 / seconds,
+        neighbours_per_particle: s.pair_interactions as f64
+            / (s.steps.max(1) as f64 * n.max(1) as f64),
+        phase_seconds: phases(s, output),
+        bytes_per_particle: 0.0,
+        kinetic_energy: 0.0,
+    }
+}
+
+/// Times `steps` full steps (after one warm-up step) of the periodic lattice of
+/// `sites` per axis in precision `T`, dimension `D`, on `threads` threads.
+///
+/// # Errors
+/// [`RunError`] when the thread pool cannot start or a step fails.
+pub fn lattice_row<T: Real, const D: usize>(
+    sites: usize,
+    threads: usize,
+    steps: u64,
+) -> Result<ScalingRow, RunError> {
+    let layout = PeriodicBox {
+        sites,
+        dx: 0.01,
+        smoothing_ratio: 1.3,
+        density: 1000.0,
+        jitter: 0.1,
+    };
+    let length = layout.period();
+    let k = 2.0 * std::f64::consts::PI / length;
+    let particles = layout.particles::<T, D>(|x| {
+        // Taylor–Green vortex, as in the benchmarks.
+        let mut v = [0.0; D];
+        let cz = x.get(2).map_or(1.0, |z| (k * z).cos());
+        v[0] = (k * x[0]).sin() * (k * x[1]).cos() * cz;
+        v[1] = -(k * x[0]).cos() * (k * x[1]).sin() * cz;
+        v
+    });
+    let par = Parallelism::new(threads).map_err(|e| RunError::Threads {
+        threads,
+        message: e.to_string(),
+    })?;
+    let stepping = TimeStepping {
+        cfl: T::lit(0.25),
+        fixed: None,
+    };
+    let mut s = Solver::<T, D, CubicSpline, Morris1997>::new(
+        particles,
+        Vec::new(),
+        Physics::unbounded(1000.0, 10.0, 1.0e-3),
+        Viscosity::Tensor,
+        stepping,
+        par,
+    );
+    s.periodic = layout.periodicity();
+    let seconds = s.in_pool(|s| {
+        s.step(f64::INFINITY)?;
+        s.phase_times = Default::default();
+        s.pair_interactions = 0;
+        let started = Instant::now();
+        for _ in 0..steps {
+            s.step(f64::INFINITY)?;
+        }
+        Ok::<_, RunError>(started.elapsed().as_secs_f64())
+    })?;
+    let n = s.particles.len();
+    let ps = n as f64 * steps as f64;
+    Ok(ScalingRow {
+        dimension: D,
+        precision: T::NAME.into(),
+        threads: s.threads(),
+        fluid_particles: n,
+        steps,
+        seconds_per_step: seconds / steps as f64,
+        ns_per_particle_step: seconds * 1e9 / ps,
+        particle_steps_per_s: ps / seconds,
+        interactions_per_s: s.pair_interactions as f64 / seconds,
+        neighbours_per_particle: s.pair_interactions as f64 / ps,
+        phase_seconds: phases(&s, 0.0),
+        bytes_per_particle: s.heap_bytes() as f64 / n as f64,
+    })
+}
+
+/// Timed steps for a lattice of `n` particles: about 4·10⁵ particle-steps, at least 3.
+fn lattice_steps(n: usize) -> u64 {
+    (400_000 / n.max(1)).clamp(3, 40) as u64
+}
+
+/// Runs the whole report, printing progress to stderr.
+///
+/// # Errors
+/// The first [`RunError`] of any run.
+pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
+    let load_before = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    let mut rows = Vec::new();
+    for preset in &opts.presets {
+        for precision in ["f64", "f32"] {
+            for &threads in &opts.threads {
+                eprintln!("verify: perf dam break {preset} {precision} {threads} thread(s) ...");
+                rows.push(dam_break_row(
+                    preset,
+                    precision,
+                    threads,
+                    opts.end_time,
+                    &opts.scratch,
+                )?);
+            }
+        }
+    }
+    let _ = std::fs::remove_dir(&opts.scratch);
+    let threads = opts.threads.iter().copied().max().unwrap_or(1);
+    let mut scaling = Vec::new();
+    for &sites in &opts.sites_2d {
+        let steps = lattice_steps(sites * sites);
+        eprintln!("verify: perf lattice 2-D {} particles ...", sites * sites);
+        scaling.push(lattice_row::<f64, 2>(sites, threads, steps)?);
+        scaling.push(lattice_row::<f32, 2>(sites, threads, steps)?);
+    }
+    for &sites in &opts.sites_3d {
+        let steps = lattice_steps(sites.pow(3));
+        eprintln!("verify: perf lattice 3-D {} particles ...", sites.pow(3));
+        scaling.push(lattice_row::<f64, 3>(sites, threads, steps)?);
+        scaling.push(lattice_row::<f32, 3>(sites, threads, steps)?);
+    }
+    Ok(PerfReport {
+        end_time: opts.end_time,
+        available_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        load_before,
+        rows,
+        scaling,
+        peak_rss_bytes: peak_rss(),
+    })
+}
+
+fn peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Peers' throughput on the 2-D dam break, ~15 000 fluid particles, 2 threads,
+/// particle-steps per second, as quoted in issue 6 (measured elsewhere).
+const PEERS: [(&str, f64); 3] = [
+    ("DualSPHysics 5.4", 2.2e6),
+    ("PySPH 1.0b2 (upper)", 2.0e6),
+    ("SPlisHSPlasH 2.16 (upper)", 2.9e6),
+];
+
+/// The report as Markdown.
+pub fn markdown(r: &PerfReport) -> String {
+    let mut md = String::from("# Throughput\n\n");
+    md += &format!(
+        "Default wet-bed dam break to t = {} s (VTK frame every 0.02 s), {} cores, load \
+         average before the runs: {}. Particle-steps/s = (fluid + boundary) · steps / \
+         solver seconds; interactions = neighbour-list entries evaluated.\n\n",
+        r.end_time,
+        r.available_cores,
+        r.load_before.as_deref().unwrap_or("unknown"),
+    );
+    md += "| preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";
+    for (name, _) in PEERS {
+        md += &format!(" × {name} |");
+    }
+    md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|---|";
+    md += &"---|".repeat(PEERS.len());
+    md += "\n";
+    for row in &r.rows {
+        let p = &row.phase_seconds;
+        md += &format!(
+            "| {} | {} | {} | {} + {} | {} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
+            row.preset,
+            row.precision,
+            row.threads,
+            row.fluid_particles,
+            row.boundary_particles,
+            row.steps,
+            row.particle_steps_per_s / 1e6,
+            row.interactions_per_s / 1e6,
+            row.neighbours_per_particle,
+            p.neighbours,
+            p.forces,
+            p.integration,
+            p.output,
+            row.bytes_per_particle,
+        );
+        for (_, peer) in PEERS {
+            md += &format!(" {:.2} |", row.particle_steps_per_s / peer);
+        }
+        md += "\n";
+    }
+    md += "\nThe peers' numbers are those quoted in issue 6 (2 threads, ~15 000 fluid \
+           particles); compare them with the 2-thread rows.\n";
+    let ratio = |pick: &dyn Fn(&PerfRow) -> bool| {
+        r.rows
+            .iter()
+            .find(|row| pick(row))
+            .map(|row| row.particle_steps_per_s)
+    };
+    md += "\n| preset | f32 / f64 (2 threads) | 2 / 1 threads (f64) |\n|---|---|---|\n";
+    for preset in ["coarse", "medium", "fine"] {
+        let get = |precision: &str, threads: usize| {
+            ratio(&|row: &PerfRow| {
+                row.preset == preset && row.precision == precision && row.threads == threads
+            })
+        };
+        if let (Some(f32_2), Some(f64_2), Some(f64_1)) = (get("f32", 2), get("f64", 2), get("f64", 1))
+        {
+            md += &format!(
+                "| {preset} | {:.2} | {:.2} |\n",
+                f32_2 / f64_2,
+                f64_2 / f64_1
+            );
+        }
+    }
+    md += "\n## Cost per step against particle count\n\nPeriodic jittered lattices \
+           (Taylor–Green velocity, tensor viscosity, cubic spline, h = 1.3 dx), timed \
+           after one warm-up step.\n\n";
+    md += "| D | precision | threads | particles | steps | s/step | ns per particle-step | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | bytes/particle |\n";
+    md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for row in &r.scaling {
+        let p = &row.phase_seconds;
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {:.4} | {:.0} | {:.2} | {:.1} | {:.1} | {:.3} | {:.3} | {:.3} | {:.0} |\n",
+            row.dimension,
+            row.precision,
+            row.threads,
+            row.fluid_particles,
+            row.steps,
+            row.seconds_per_step,
+            row.ns_per_particle_step,
+            row.particle_steps_per_s / 1e6,
+            row.interactions_per_s / 1e6,
+            row.neighbours_per_particle,
+            p.neighbours,
+            p.forces,
+            p.integration,
+            row.bytes_per_particle,
+        );
+    }
+    if let Some(rss) = r.peak_rss_bytes {
+        md += &format!(
+            "\nPeak resident set of the process: {:.0} MiB.\n",
+            rss as f64 / (1024.0 * 1024.0)
+        );
+    }
+    md
+}
