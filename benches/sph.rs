@@ -19,7 +19,8 @@
 //! (α = β = 1, ε = 0.1); constant Tait stiffness with c0 = 10 U; no body force.
 //! The boundary model type is Morris1997, which never acts here (there are no walls).
 //!
-//! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648.
+//! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648
+//! and 46³ = 97 336.
 //! With a support of 2.6 dx that is 20 (2-D) and 80 (3-D) neighbours a particle.
 //!
 //! Throughput is `Throughput::Elements(pairs)`: the number of (particle, neighbour)
@@ -62,7 +63,7 @@ type Bench<T, const D: usize> = Solver<T, D, CubicSpline, Morris1997>;
 
 /// The sizes benchmarked, in lattice sites per axis (2-D, then 3-D).
 const SIZES_2D: [usize; 2] = [100, 320];
-const SIZES_3D: [usize; 1] = [22];
+const SIZES_3D: [usize; 2] = [22, 46];
 
 /// Taylor–Green vortex of wavelength `length` (2-D, or the classic 3-D one).
 fn taylor_green<const D: usize>(x: &[f64; D], length: f64) -> [f64; D] {

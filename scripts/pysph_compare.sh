@@ -36,8 +36,9 @@ if [ ! -x "$venv/bin/python" ]; then
   echo "== creating $venv and installing PySPH 1.0b2 from PyPI"
   "$python" -m venv "$venv"
   "$venv/bin/pip" install --quiet --upgrade pip 'setuptools<70' wheel
-  # PySPH 1.0b2's setup.py imports numpy, Cython and mako at build time.
-  "$venv/bin/pip" install --quiet 'numpy<2' 'cython<3' mako
+  # PySPH 1.0b2 builds against numpy, Cython (0.29), mako, cyarray (its .pxd files)
+  # and compyle, and its sdist does not declare them, so they come first.
+  "$venv/bin/pip" install --quiet 'numpy<2' 'cython<3' mako cyarray compyle
   "$venv/bin/pip" install --no-build-isolation 'pysph==1.0b2'
 fi
 
@@ -68,7 +69,7 @@ print(f"PySPH 1.0b2: {pysph['fluid_particles']} fluid + {pysph['boundary_particl
       f"{pysph['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s")
 print(f"sphlab:      {ours['fluid_particles']} fluid + {ours['boundary_particles']} boundary, "
       f"{ours['steps']} steps in {ours['solver_seconds']:.2f} s: "
-      f"{ours['particle_steps_per_s'] / 1e6 if 'particle_steps_per_s' in ours else ours['particle_steps_per_second'] / 1e6:.3f} M particle-steps/s")
+      f"{ours['particle_steps_per_second'] / 1e6:.3f} M particle-steps/s")
 ratio = ours["particle_steps_per_second"] / pysph["particle_steps_per_s"]
 print(f"sphlab / PySPH = {ratio:.2f}")
 PY

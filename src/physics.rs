@@ -229,7 +229,10 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         .zip(lists.par_iter())
         .enumerate()
         .for_each(|(c, (((drho, strain), stress), list))| {
-            let outputs = drho.iter_mut().zip(strain.iter_mut()).zip(stress.iter_mut());
+            let outputs = drho
+                .iter_mut()
+                .zip(strain.iter_mut())
+                .zip(stress.iter_mut());
             for (k, ((drho_i, strain_i), stress_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));

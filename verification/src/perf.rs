@@ -479,7 +479,8 @@ pub fn markdown(r: &PerfReport) -> String {
                 row.preset == preset && row.precision == precision && row.threads == threads
             })
         };
-        if let (Some(f32_2), Some(f64_2), Some(f64_1)) = (get("f32", 2), get("f64", 2), get("f64", 1))
+        if let (Some(f32_2), Some(f64_2), Some(f64_1)) =
+            (get("f32", 2), get("f64", 2), get("f64", 1))
         {
             md += &format!(
                 "| {preset} | {:.2} | {:.2} |\n",
