@@ -36,9 +36,13 @@ if [ ! -x "$venv/bin/python" ]; then
   echo "== creating $venv and installing PySPH 1.0b2 from PyPI"
   "$python" -m venv "$venv"
   "$venv/bin/pip" install --quiet --upgrade pip 'setuptools<70' wheel
-  # PySPH 1.0b2 builds against numpy, Cython (0.29), mako, cyarray (its .pxd files)
-  # and compyle, and its sdist does not declare them, so they come first.
-  "$venv/bin/pip" install --quiet 'numpy<2' 'cython<3' mako cyarray compyle
+  # PySPH 1.0b2 builds against numpy, Cython, mako, cyarray (its .pxd files) and
+  # compyle, and its sdist does not declare them, so they come first. Cython 0.29
+  # does not work: PySPH compiles with -DNPY_NO_DEPRECATED_API=NPY_1_7_API_VERSION,
+  # which hides the PyArrayObject->data field that Cython 0.29's NumPy declarations
+  # use (gpu_nnps_base.cpp fails to compile; seen with NumPy 1.26). Cython 3 reads
+  # .data through PyArray_BYTES instead.
+  "$venv/bin/pip" install --quiet 'numpy<2' 'cython>=3,<3.1' mako cyarray compyle
   "$venv/bin/pip" install --no-build-isolation 'pysph==1.0b2'
 fi
 
