@@ -21,7 +21,8 @@
 //! (α = β = 1, ε = 0.1); constant Tait stiffness with c0 = 10 U; no body force.
 //! The boundary model type is Morris1997, which never acts here (there are no walls).
 //!
-//! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648.
+//! Sizes: 2-D 100 × 100 = 10 000 and 320 × 320 = 102 400 particles, 3-D 22³ = 10 648
+//! and 46³ = 97 336.
 //! With a support of 2.6 dx that is 20 (2-D) and 80 (3-D) neighbours a particle.
 //!
 //! Throughput is `Throughput::Elements(pairs)`: the number of (particle, neighbour)
@@ -64,7 +65,7 @@ type Bench<T, const D: usize> = Solver<T, D, CubicSpline, Morris1997>;
 
 /// The sizes benchmarked, in lattice sites per axis (2-D, then 3-D).
 const SIZES_2D: [usize; 2] = [100, 320];
-const SIZES_3D: [usize; 1] = [22];
+const SIZES_3D: [usize; 2] = [22, 46];
 
 /// Taylor–Green vortex of wavelength `length` (2-D, or the classic 3-D one).
 fn taylor_green<const D: usize>(x: &[f64; D], length: f64) -> [f64; D] {
@@ -166,6 +167,7 @@ fn density_case<T: Real, const D: usize>(
     let lists = &s.neighbours.chunks;
     let mut drho = vec![T::zero(); s.particles.len()];
     let mut strain = vec![Tensor::<T, D>::zeros(); s.particles.len()];
+    let mut stress = vec![Tensor::<T, D>::zeros(); s.particles.len()];
     group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
     group.bench_function(id::<T, D>(n), |b| {
         b.iter(|| {
@@ -176,9 +178,10 @@ fn density_case<T: Real, const D: usize>(
                     lists,
                     &mut drho,
                     &mut strain,
+                    &mut stress,
                 );
             });
-            black_box((&drho, &strain));
+            black_box((&drho, &strain, &stress));
         });
     });
 }

@@ -79,6 +79,19 @@ pub enum StepError {
     },
 }
 
+/// Wall-clock time spent in each phase of [`Solver::step`], summed over the steps
+/// taken: one `Instant` read per phase per step, so keeping it costs nothing
+/// measurable.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Reordering by cell and the neighbour grid and lists.
+    pub neighbours: std::time::Duration,
+    /// The pair passes (density rate, strain rate, acceleration).
+    pub forces: std::time::Duration,
+    /// Δt, the predictor–corrector update, the equation of state and the checks.
+    pub integration: std::time::Duration,
+}
+
 /// Which limit set the latest Δt.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum StepLimit {
@@ -218,6 +231,13 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// the potential, per unit mass.
     events: Vec<[T; 2]>,
     accounts: EnergyAccounts,
+    /// Time per phase, summed over the steps taken.
+    pub phase_times: PhaseTimes,
+    // Per-particle factors of the pair terms (see `physics::particle_terms`),
+    // recomputed every evaluation, so never permuted.
+    pressure_term: Vec<T>,
+    volume: Vec<T>,
+    stress: Vec<crate::Tensor<T, D>>,
     dt_prev: T,
     par: std::sync::Arc<Parallelism>,
     policy: PhantomData<(K, B)>,
@@ -264,6 +284,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             wall_power: Vec::new(),
             events: Vec::new(),
             accounts: EnergyAccounts::default(),
+            phase_times: PhaseTimes::default(),
+            pressure_term: Vec::new(),
+            volume: Vec::new(),
+            stress: Vec::new(),
             dt_prev: T::zero(),
             par: std::sync::Arc::new(par),
             policy: PhantomData,
@@ -401,6 +425,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     pub fn evaluate_rates(&mut self) -> Result<(), StepError> {
         let support = T::lit(K::SUPPORT);
         let time = self.time;
+        let started = std::time::Instant::now();
         let Self {
             particles: p,
             neighbours,
@@ -411,6 +436,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| neighbours.rebuild(&p.x, &p.h, p.n_fluid, support, periodic))
             .map_err(|source| StepError::Grid { time, source })?;
         self.pair_interactions += self.neighbours.pair_count() as u64;
+        let listed = std::time::Instant::now();
+        self.phase_times.neighbours += listed - started;
         if self.surface.detect {
             if !self.surface_active || self.surface.due(self.steps) {
                 self.surface_active = true;
@@ -430,7 +457,20 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         if self.surface_active {
             self.apply_surface_smoothing_lengths();
         }
+        self.phase_times.forces += listed.elapsed();
         Ok(())
+    }
+
+    /// Heap bytes the solver holds: the particle store, the neighbour grid and lists,
+    /// and the per-particle scratch of the pair passes and of reordering.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.particles.heap_bytes()
+            + self.neighbours.heap_bytes()
+            + (self.pressure_term.capacity() + self.volume.capacity()) * size_of::<T>()
+            + self.stress.capacity() * size_of::<crate::Tensor<T, D>>()
+            + self.order.capacity() * size_of::<u32>()
+            + self.done.capacity()
     }
 
     /// The read-only view of the state that the pair passes take.
@@ -448,6 +488,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             wall: &p.wall,
             depth: &p.depth,
             strain: &p.strain,
+            pressure_term: &self.pressure_term,
+            volume: &self.volume,
+            stress: &self.stress,
             walls: &self.walls,
             periodic: &self.periodic,
         }
@@ -457,8 +500,20 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         // Each pass's outputs are moved out of the store (only the vector headers
         // move) while the pass reads the rest through `fields()`. Pass A computes the
         // strain rates and reads none, so it may see them moved out.
+        let n = self.particles.len();
+        self.pressure_term.resize(n, T::zero());
+        self.volume.resize(n, T::zero());
+        self.stress.resize(n, crate::Tensor::zeros());
+        {
+            let p = &self.particles;
+            let (pressure_term, volume) = (&mut self.pressure_term, &mut self.volume);
+            self.par.install(|| {
+                physics::particle_terms(&p.m, &p.rho, &p.p, pressure_term, volume);
+            });
+        }
         let mut drho = std::mem::take(&mut self.particles.drho);
         let mut strain = std::mem::take(&mut self.particles.strain);
+        let mut stress = std::mem::take(&mut self.stress);
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             physics::continuity_and_strain::<T, D, K, B, V>(
@@ -467,6 +522,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 lists,
                 &mut drho,
                 &mut strain,
+                &mut stress,
             );
         });
         if V::NEEDS_STRAIN && B::NEEDS_WALL_DISTANCE {
@@ -477,11 +533,13 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     &self.physics,
                     lists,
                     &mut strain,
+                    &mut stress,
                 );
             });
         }
         self.particles.drho = drho;
         self.particles.strain = strain;
+        self.stress = stress;
         let mut dv = std::mem::take(&mut self.particles.dv);
         let mut du = std::mem::take(&mut self.particles.du);
         let mut power = std::mem::take(&mut self.wall_power);
@@ -572,13 +630,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// # Errors
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
+        let started = std::time::Instant::now();
         if self.reorder_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.reorder_every)
         {
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
             self.particles.permute(&self.order, &mut self.done);
         }
+        self.phase_times.neighbours += started.elapsed();
         self.evaluate_rates()?;
+        let integrating = std::time::Instant::now();
         let (allowed, limit) = self.allowed_dt();
         self.last_dt = (allowed.to_f64(), limit);
         let remaining = t_limit - self.time;
@@ -591,7 +652,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.time += dt.to_f64();
         self.steps += 1;
         self.update_pressure();
-        self.check()
+        let checked = self.check();
+        self.phase_times.integration += integrating.elapsed();
+        checked
     }
 
     fn advance(&mut self, dt: T) {

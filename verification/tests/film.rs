@@ -58,8 +58,21 @@ fn film_study_100_to_900() {
             m.particles
         );
     }
-    // Each error is at or below the paper's at that count (Morris rows; the Monaghan
-    // row's shortfall is its own ignored test below).
+    // h* = 2h on the free surface beats plain Morris walls at every count.
+    for (k2, k1) in errors(&study, 2).iter().zip(errors(&study, 1)) {
+        assert!(
+            k2.l2_rel_error_percent < k1.l2_rel_error_percent,
+            "h* = 2h {:.3} % not below plain Morris {:.3} % at {} particles",
+            k2.l2_rel_error_percent,
+            k1.l2_rel_error_percent,
+            k2.particles
+        );
+    }
+    // Each error is at or below the paper's at that count, for the Morris rows. The
+    // Monaghan row misses at 625 and 900 particles (6.87 % and 5.72 % against the
+    // paper's 6.7 % and 4.25 %): its single wall layer at rest, without the no-slip
+    // extrapolation, lets the film slip, and the error falls only as dx. That check
+    // is `film_study_full`, which is ignored.
     for k in [1, 2] {
         for r in errors(&study, k) {
             let paper = r.paper_error_percent.expect("paper counts");
@@ -75,7 +88,8 @@ fn film_study_100_to_900() {
 }
 
 #[test]
-#[ignore = "the full study, 100-4900 particles: about 25 min on 2 cores"]
+#[ignore = "the full study, 100-4900 particles, about 25 min on 2 cores; the Monaghan row \
+            misses the paper at 625 and 900 particles (known shortfall, see above)"]
 fn film_study_full() {
     let study = film::study(&PAPER_ROWS, &PARTICLE_COUNTS, &[], 0).expect("runs");
     for k in 0..PAPER_ROWS.len() {
