@@ -627,7 +627,8 @@ fn well_conditioned_inverse<T: Real, const D: usize>(m: &Tensor<T, D>) -> Option
                 .unwrap_or(std::cmp::Ordering::Equal)
         })?;
         let p = a[(pivot, col)];
-        if !(p.abs() >= T::lit(0.1)) {
+        // NaN pivots fail the comparison too.
+        if p.abs().partial_cmp(&T::lit(0.1)) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         a.swap_rows(col, pivot);

@@ -92,13 +92,13 @@ fn film_study_100_to_900() {
             misses the paper at 625 and 900 particles (known shortfall, see above)"]
 fn film_study_full() {
     let study = film::study(&PAPER_ROWS, &PARTICLE_COUNTS, &[], 0).expect("runs");
-    for k in 0..PAPER_ROWS.len() {
+    for (k, row) in PAPER_ROWS.iter().enumerate() {
         for r in errors(&study, k) {
             let paper = r.paper_error_percent.expect("paper counts");
             assert!(
                 r.l2_rel_error_percent <= paper,
                 "{}: {:.3} % above the paper's {paper} % at {} particles",
-                PAPER_ROWS[k].label(),
+                row.label(),
                 r.l2_rel_error_percent,
                 r.particles
             );
