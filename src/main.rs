@@ -83,7 +83,7 @@ fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunErro
         case.kernel.as_str(),
         case.boundary.as_str(),
         case.viscosity.as_str(),
-        case.eos.stiffness.as_str(),
+        case.stiffness_form(),
         case.spacing(),
         case.time.end,
         opts.out_dir.display()

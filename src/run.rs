@@ -750,7 +750,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         kernel: K::NAME.into(),
         boundary: B::NAME.into(),
         viscosity: case.viscosity.as_str().into(),
-        eos_stiffness: case.eos.stiffness.as_str().into(),
+        eos_stiffness: case.stiffness_form().into(),
         spacing: dx,
         smoothing_length: case.smoothing_length(),
         tank_length: scene.length,

@@ -636,6 +636,16 @@ impl Case {
         self.reference_depth() / f64::from(self.particles_per_depth())
     }
 
+    /// The Tait stiffness form actually used: "depth" or "constant" from
+    /// `eos.stiffness`, or "constant" whenever `eos.sound_speed` is given.
+    pub fn stiffness_form(&self) -> &'static str {
+        if self.eos.sound_speed.is_some() {
+            Stiffness::Constant.as_str()
+        } else {
+            self.eos.stiffness.as_str()
+        }
+    }
+
     /// The flow's velocity scale, m/s: `sqrt(2 g H)` in a tank; the steady peak
     /// velocity of a film (`G L²/(2ν)`) or channel (`F L²/(8ν)`, or the lid speed).
     pub fn speed_scale(&self) -> f64 {

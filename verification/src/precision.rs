@@ -3,10 +3,9 @@
 //! throughput), both precisions in one process on the same threads so the speed
 //! ratio is measured, not assembled from different runs.
 //!
-//! HOOK(film): the film flow down an inclined plane (SPEC §7) at 100–900 particles
-//! belongs here too, once its study exists: add its f32/f64 rows to
-//! [`PrecisionReport::film`] in [`study`] and a section to [`markdown`]. A 1 mm film
-//! is where f32 positions are expected to hurt (see [`RoundOff`]).
+//! The film flow down an inclined plane (SPEC §7) at 100–900 particles, the paper's
+//! third row (Morris walls, h* = 2h), runs in both precisions too: a 1 mm film is
+//! where f32 positions are expected to hurt (see [`RoundOff`]).
 
 use crate::energy::{self, Trace, TABLE_TIMES};
 use crate::hydrostatic::{self, HydrostaticRow};
@@ -88,10 +87,25 @@ pub struct PrecisionReport {
     pub throughput: Throughput,
     /// Round-off scales.
     pub round_off: RoundOff,
-    /// The film study in both precisions (HOOK(film): not yet written).
-    pub film: Option<serde_json::Value>,
+    /// The film study's third row (Morris walls, h* = 2h) in both precisions.
+    pub film: Vec<FilmPrecisionRow>,
     /// The two dam-break runs.
     pub traces: Vec<Trace>,
+}
+
+/// One film resolution in f32 and f64: errors at t = 4 s against the steady profile.
+#[derive(Clone, Debug, Serialize)]
+pub struct FilmPrecisionRow {
+    /// Fluid particles.
+    pub particles: usize,
+    /// Relative L2 error in f32, %.
+    pub l2_f32_percent: f64,
+    /// Relative L2 error in f64, %.
+    pub l2_f64_percent: f64,
+    /// Max error relative to the peak in f32, %.
+    pub max_f32_percent: f64,
+    /// Max error relative to the peak in f64, %.
+    pub max_f64_percent: f64,
 }
 
 struct Timed<T: sphlab::Real> {
@@ -221,10 +235,35 @@ pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<Precision
         max_abs_deviation_percent: (t32.max_abs_deviation(), t64.max_abs_deviation()),
         throughput,
         round_off,
-        // HOOK(film): `Some(film rows in f32 and f64)` once the film study lands.
-        film: None,
+        film: film_rows(threads, &mut progress)?,
         traces,
     })
+}
+
+/// The film study's third row at 100–900 particles in f32 and f64.
+fn film_rows(
+    threads: usize,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<FilmPrecisionRow>, RunError> {
+    use crate::film::{self, PAPER_ROWS, QUICK_COUNTS};
+    let row = &PAPER_ROWS[2];
+    let mut out = Vec::new();
+    for n in QUICK_COUNTS {
+        progress(&format!(
+            "film, {}, {n} particles, f32 and f64",
+            row.label()
+        ));
+        let f32_run = film::run(row, n, &[("precision".into(), "f32".into())], threads)?;
+        let f64_run = film::run(row, n, &[("precision".into(), "f64".into())], threads)?;
+        out.push(FilmPrecisionRow {
+            particles: n,
+            l2_f32_percent: f32_run.l2_rel_error_percent,
+            l2_f64_percent: f64_run.l2_rel_error_percent,
+            max_f32_percent: f32_run.max_rel_error_percent,
+            max_f64_percent: f64_run.max_rel_error_percent,
+        });
+    }
+    Ok(out)
 }
 
 /// The Markdown report, with the verdicts drawn from the numbers.
@@ -321,8 +360,14 @@ pub fn markdown(r: &PrecisionReport) -> String {
         o.film_step_displacement,
         50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement
     );
-    md += "\n## Film flow\n\nHOOK(film): not yet run in both precisions; the film study \
-           is being written separately and plugs in here.\n";
+    md += "\n## Film flow (Morris walls, h* = 2h, t = 4 s)\n\n\
+           | particles | L2 f32 [%] | L2 f64 [%] | max f32 [%] | max f64 [%] |\n|---|---|---|---|---|\n";
+    for f in &r.film {
+        md += &format!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+            f.particles, f.l2_f32_percent, f.l2_f64_percent, f.max_f32_percent, f.max_f64_percent
+        );
+    }
     let worst_twin = r
         .dam_break
         .iter()
@@ -336,7 +381,7 @@ pub fn markdown(r: &PrecisionReport) -> String {
          nothing that can be measured here, and f32 itself is only {:.2} times as fast. Positions are \
          where f32 would fail first: in the dam break an f32 ulp is {:.1e} of a spacing, \
          but in a 1 mm film each step's displacement is rounded by up to {:.1} %. The \
-         film study's f32/f64 rows (HOOK(film)) decide whether a mixed mode (f64 \
+         film study's f32/f64 rows above decide whether a mixed mode (f64 \
          positions, f32 the rest) is needed.\n",
         r.max_abs_deviation_percent.0,
         r.max_abs_deviation_percent.1,
