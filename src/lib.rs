@@ -33,9 +33,7 @@
 //! let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)?;
 //! let (mut solver, scene) = build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 1)?;
 //! let t_end = 0.002;
-//! while solver.time < t_end {
-//!     solver.step(t_end)?; // stops exactly at t_end
-//! }
+//! solver.run_to(t_end)?; // steps in the solver's pool; the last one lands on t_end
 //! let p = &solver.particles;
 //! assert_eq!(solver.leaked_particles(), 0);
 //! println!(

@@ -285,13 +285,7 @@ where
                 };
                 -B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], &phys.walls)
             } else if !fluid_i {
-                let wall = &f.walls[f.wall[i] as usize];
-                let d_a = if B::NEEDS_WALL_DISTANCE {
-                    wall.distance(&f.x[j])
-                } else {
-                    T::zero()
-                };
-                B::viscous_relative_velocity(&f.v[j], &v_i, d_a, f.depth[i], &phys.walls)
+                wall_relative_velocity::<T, D, B>(f, phys, i, j)
             } else {
                 -v_ij
             };
@@ -299,17 +293,42 @@ where
         }
     }
     let strain = if V::NEEDS_STRAIN {
-        let trace = grad_v.trace();
-        let mut s = grad_v + grad_v.transpose();
-        let iso = trace * T::lit(2.0) / T::count(D);
-        for a in 0..D {
-            s[(a, a)] -= iso;
-        }
-        s
+        deviatoric(&grad_v)
     } else {
         Tensor::zeros()
     };
     (drho, strain)
+}
+
+/// The deviatoric strain rate of a velocity gradient `g` (SPEC eq. 14):
+/// `g + gᵀ − (2/D) tr(g) I`.
+#[inline(always)]
+fn deviatoric<T: Real, const D: usize>(g: &Tensor<T, D>) -> Tensor<T, D> {
+    let trace = g.trace();
+    let mut s = g + g.transpose();
+    let iso = trace * T::lit(2.0) / T::count(D);
+    for a in 0..D {
+        s[(a, a)] -= iso;
+    }
+    s
+}
+
+/// `v_j − v_i` as the viscous terms see it, for a boundary particle `i` and its
+/// fluid neighbour `j`: `i`'s velocity extrapolated across its wall for `j`
+/// (no-slip for Morris walls; plain for the others).
+#[inline(always)]
+fn wall_relative_velocity<T: Real, const D: usize, B: BoundaryModel>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    j: usize,
+) -> Vector<T, D> {
+    let d_a = if B::NEEDS_WALL_DISTANCE {
+        f.walls[f.wall[i] as usize].distance(&f.x[j])
+    } else {
+        T::zero()
+    };
+    B::viscous_relative_velocity(&f.v[j], &f.v[i], d_a, f.depth[i], &phys.walls)
 }
 
 /// Pass B: acceleration of every fluid particle (eq. 11 with artificial viscosity,
@@ -583,10 +602,8 @@ where
     B: BoundaryModel,
 {
     let x_i = f.x[i];
-    let v_i = f.v[i];
     let h_i = f.h[i];
     let kernel_i = K::at::<T, D>(h_i);
-    let wall = &f.walls[f.wall[i] as usize];
     let mut grad_v = Tensor::<T, D>::zeros();
     let mut moment = Tensor::<T, D>::zeros();
     for &j in neighbours {
@@ -595,22 +612,14 @@ where
             continue;
         };
         let volume = f.m[j] / f.rho[j];
-        let d_a = wall.distance(&f.x[j]);
-        let v_ji = B::viscous_relative_velocity(&f.v[j], &v_i, d_a, f.depth[i], &phys.walls);
+        let v_ji = wall_relative_velocity::<T, D, B>(f, phys, i, j);
         grad_v += (v_ji * volume) * grad.transpose();
         moment -= (x_ij * volume) * grad.transpose();
     }
     let Some(inverse) = well_conditioned_inverse(&moment) else {
         return Tensor::zeros();
     };
-    let g = grad_v * inverse;
-    let trace = g.trace();
-    let mut s = g + g.transpose();
-    let iso = trace * T::lit(2.0) / T::count(D);
-    for a in 0..D {
-        s[(a, a)] -= iso;
-    }
-    s
+    deviatoric(&(grad_v * inverse))
 }
 
 /// The inverse of a moment matrix by Gauss–Jordan elimination with partial

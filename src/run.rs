@@ -434,6 +434,7 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             ("density".into(), field(&p.rho)),
             ("pressure".into(), field(&p.p)),
             ("h".into(), field(&p.h)),
+            ("thermal_energy".into(), field(&p.u)),
             ("kind".into(), kind),
             ("id".into(), p.id.iter().map(|&i| f64::from(i)).collect()),
             (

@@ -657,6 +657,21 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         checked
     }
 
+    /// Steps until the simulated time reaches `t_end`, the last step shortened to
+    /// land on it, inside the solver's thread pool. Does nothing when `time` is
+    /// already there.
+    ///
+    /// # Errors
+    /// The first [`StepError`]; the state is that of the failing step.
+    pub fn run_to(&mut self, t_end: f64) -> Result<(), StepError> {
+        self.in_pool(|s| {
+            while s.time < t_end - 1e-12 {
+                s.step(t_end)?;
+            }
+            Ok(())
+        })
+    }
+
     fn advance(&mut self, dt: T) {
         let half = T::lit(0.5);
         let kick = (self.dt_prev + dt) * half;

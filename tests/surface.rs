@@ -412,12 +412,7 @@ fn dam_break_surface(particles_per_depth: u32) {
         build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("solver builds");
     let started = std::time::Instant::now();
     solver
-        .in_pool(|s| {
-            while s.time < CHECK_TIME - 1e-12 {
-                s.step(CHECK_TIME)?;
-            }
-            Ok::<_, sphlab::solver::StepError>(())
-        })
+        .run_to(CHECK_TIME)
         .unwrap_or_else(|e| panic!("dam break failed: {e}"));
     let seconds = started.elapsed().as_secs_f64();
 

@@ -46,13 +46,17 @@ pub struct Chart {
     pub log_y: bool,
 }
 
-const PALETTE: [RGBColor; 6] = [
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(90, 90, 90),
+    RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(227, 119, 194),
+    RGBColor(140, 86, 75),
 ];
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> OutputError {
@@ -89,7 +93,34 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 /// # Errors
 /// [`OutputError::Plot`] naming the file when plotters cannot draw or save it.
 pub fn line_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
+    stacked_charts(path, &[(chart.clone(), series.to_vec())])
+}
+
+/// Draws `charts` one above the other into a PNG at `path`, 1000 px wide and 700 px
+/// per chart; each chart has its own axes and legend.
+///
+/// # Errors
+/// [`OutputError::Plot`] naming the file when plotters cannot draw or save it.
+pub fn stacked_charts(path: &Path, charts: &[(Chart, Vec<Series>)]) -> Result<()> {
     register_fonts(path)?;
+    let height = 700 * charts.len().max(1) as u32;
+    let root = BitMapBackend::new(path, (1000, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    let areas = root.split_evenly((charts.len().max(1), 1));
+    for ((chart, series), area) in charts.iter().zip(&areas) {
+        draw_chart(path, area, chart, series)?;
+    }
+    root.present().map_err(|e| plot_error(path, e))?;
+    Ok(())
+}
+
+/// Draws one chart into `area` (`path` only names the file in errors).
+fn draw_chart(
+    path: &Path,
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    chart: &Chart,
+    series: &[Series],
+) -> Result<()> {
     let xs = range(
         series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
         chart.log_x,
@@ -98,11 +129,9 @@ pub fn line_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
         series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
         chart.log_y,
     );
-    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
     macro_rules! draw {
         ($x:expr, $y:expr) => {{
-            let mut ctx = ChartBuilder::on(&root)
+            let mut ctx = ChartBuilder::on(area)
                 .caption(&chart.title, (FONT, 26))
                 .margin(20)
                 .x_label_area_size(55)
@@ -163,6 +192,5 @@ pub fn line_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
         (false, true) => draw!(xs.0..xs.1, (ys.0..ys.1).log_scale()),
         (true, true) => draw!((xs.0..xs.1).log_scale(), (ys.0..ys.1).log_scale()),
     }
-    root.present().map_err(|e| plot_error(path, e))?;
     Ok(())
 }

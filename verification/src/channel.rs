@@ -118,12 +118,7 @@ impl SolverTypes for Sample {
         let sides = case.particles_per_depth() as usize;
         let mut out = Vec::new();
         for &t in TIMES.iter().filter(|&&t| t <= case.time.end + 1e-12) {
-            solver.in_pool(|solver| {
-                while solver.time < t - 1e-12 {
-                    solver.step(t)?;
-                }
-                Ok::<(), sphlab::solver::StepError>(())
-            })?;
+            solver.run_to(t)?;
             let p = &solver.particles;
             let samples: Vec<(f64, f64)> = (0..p.n_fluid)
                 .map(|i| (p.x[i][1].to_f64(), p.v[i][0].to_f64()))

@@ -6,16 +6,18 @@
 //! paper's times and the deviation of the budget's total
 //! ([`sphlab::solver::EnergyBudget::total`]: kinetic + potential + thermal +
 //! Lennard-Jones − wall work) from its initial value is set beside Table 4. A Δt
-//! refinement at the coarse resolution (CFL 0.5, 0.25, 0.125) shows how the
-//! deviation scales with the step.
+//! refinement at the coarse resolution (CFL 0.5, 0.25, 0.2, 0.177, 0.125) shows how
+//! the deviation scales with the step.
 
 use crate::order::{fit_order, OrderFit};
 use serde::Serialize;
 use sphlab::boundary::BoundaryModel;
 use sphlab::case::{Case, CaseError, DAM_BREAK_WET_BED};
 use sphlab::kernel::Kernel;
+use sphlab::output::chart::{stacked_charts, Chart, Mark, Series};
+use sphlab::output::OutputError;
 use sphlab::run::{build_solver, dispatch, front_height, front_x, RunError, SolverTypes};
-use sphlab::solver::{EnergyBudget, StepError};
+use sphlab::solver::EnergyBudget;
 use sphlab::Real;
 
 /// The paper's output times \[s\] (Table 4).
@@ -32,10 +34,10 @@ pub const PAPER_TABLE_4: [(usize, [f64; 6]); 3] = [
 /// The resolution presets in the order of [`PAPER_TABLE_4`].
 pub const PRESETS: [&str; 3] = ["coarse", "medium", "fine"];
 
-/// The CFL numbers of the Δt refinement: the 0.5, 0.25, 0.125, and 0.125 √2
-/// so that the stable range (0.5 is not, see [`STABLE_DEVIATION_PERCENT`]) has three
-/// points to fit.
-pub const REFINEMENT_CFL: [f64; 4] = [0.5, 0.25, 0.176_776_695_296_636_9, 0.125];
+/// The CFL numbers of the Δt refinement: the 0.5, 0.25, 0.125, the shipped
+/// case's 0.2, and 0.125 √2, so that the stable range (with the surface treatment on,
+/// 0.5 and 0.25 are not, see [`STABLE_DEVIATION_PERCENT`]) has three points to fit.
+pub const REFINEMENT_CFL: [f64; 5] = [0.5, 0.25, 0.2, 0.176_776_695_296_636_9, 0.125];
 
 /// A refinement run whose `|deviation|` ever exceeds this \[%\] counts as unstable
 /// and is left out of the stable fit: time-stepping error that grows without bound,
@@ -163,12 +165,7 @@ impl SolverTypes for Sampled {
         let mut solver_seconds = 0.0;
         for &t in &times {
             let started = std::time::Instant::now();
-            solver.in_pool(|s| {
-                while s.time < t - 1e-12 {
-                    s.step(t)?;
-                }
-                Ok::<(), StepError>(())
-            })?;
+            solver.run_to(t)?;
             solver_seconds += started.elapsed().as_secs_f64();
             samples.push(sample(&solver));
         }
@@ -387,7 +384,7 @@ pub fn study(
     let mut rows = Vec::new();
     let mut traces = Vec::new();
     let base = case("coarse", &[])?;
-    // The Δt refinement's CFL 0.25 run is the coarse Table 4 run.
+    // The Δt refinement's run at the case's CFL (0.2) is the coarse Table 4 run.
     let (dt_refinement, refinement_traces) =
         dt_refinement("coarse", &[], sample_every, threads, &mut progress)?;
     for (k, preset) in presets.iter().enumerate() {
@@ -552,60 +549,91 @@ fn label(t: &Trace) -> String {
     )
 }
 
-/// Panels of each budget term's change since t = 0 for one trace.
-fn terms_panel(t: &Trace) -> crate::plot::Panel {
-    let e0 = t.samples.first().map(|s| s.energy).unwrap_or_default();
-    let term = |name: &str, f: &dyn Fn(&EnergyBudget) -> f64| crate::plot::Series {
-        name: name.into(),
-        points: t
-            .samples
-            .iter()
-            .map(|s| (s.time, f(&s.energy) - f(&e0)))
-            .collect(),
-    };
-    crate::plot::Panel {
-        title: format!("Budget terms, change since t = 0: {}", label(t)),
-        y_label: "energy change [J/m]".into(),
-        series: vec![
-            term("kinetic", &|e| e.kinetic),
-            term("potential (m g y)", &|e| e.potential),
-            term("thermal", &|e| e.thermal),
-            term("Lennard-Jones", &|e| e.lennard_jones),
-            term("wall work on the fluid", &|e| e.wall_work),
-            term(
-                "total (kinetic + potential + thermal + LJ - wall work)",
-                &|e| e.total(),
-            ),
-        ],
+/// A chart of `t [s]` against `y_label`, linear axes.
+fn time_chart(title: String, y_label: &str) -> Chart {
+    Chart {
+        title,
+        x_label: "t [s]".into(),
+        y_label: y_label.into(),
+        log_x: false,
+        log_y: false,
     }
+}
+
+/// A line through `points`, in palette colour `colour`.
+fn line(label: String, points: Vec<(f64, f64)>, colour: usize) -> Series {
+    Series {
+        label,
+        points,
+        mark: Mark::Line,
+        colour,
+    }
+}
+
+/// One term of the budget.
+type Term = fn(&EnergyBudget) -> f64;
+
+/// Each budget term's change since t = 0 for one trace.
+fn terms_chart(t: &Trace) -> (Chart, Vec<Series>) {
+    let e0 = t.samples.first().map(|s| s.energy).unwrap_or_default();
+    let terms: [(&str, Term); 6] = [
+        ("kinetic", |e| e.kinetic),
+        ("potential (m g y)", |e| e.potential),
+        ("thermal", |e| e.thermal),
+        ("Lennard-Jones", |e| e.lennard_jones),
+        ("wall work on the fluid", |e| e.wall_work),
+        (
+            "total (kinetic + potential + thermal + LJ - wall work)",
+            |e| e.total(),
+        ),
+    ];
+    let series = terms
+        .iter()
+        .enumerate()
+        .map(|(k, (name, f))| {
+            let points = t
+                .samples
+                .iter()
+                .map(|s| (s.time, f(&s.energy) - f(&e0)))
+                .collect();
+            line((*name).into(), points, k)
+        })
+        .collect();
+    (
+        time_chart(
+            format!("Budget terms, change since t = 0: {}", label(t)),
+            "energy change [J/m]",
+        ),
+        series,
+    )
 }
 
 /// Draws the study's plot: the budget terms of the coarse run (and of the finest
 /// one, if there is another) and the deviation of every run against time.
 ///
 /// # Errors
-/// [`crate::plot::PlotError`] when drawing fails.
-pub fn plot(r: &EnergyReport, path: &std::path::Path) -> Result<(), crate::plot::PlotError> {
-    let mut panels = Vec::new();
+/// [`OutputError::Plot`] when drawing fails.
+pub fn plot(r: &EnergyReport, path: &std::path::Path) -> Result<(), OutputError> {
+    let mut charts = Vec::new();
     let is_base = |t: &&Trace| (t.cfl - r.cfl).abs() < 1e-12 && (t.alpha - r.alpha).abs() < 1e-12;
     let base: Vec<&Trace> = r.traces.iter().filter(is_base).collect();
     if let Some(t) = base.first() {
-        panels.push(terms_panel(t));
+        charts.push(terms_chart(t));
     }
     if base.len() > 1 {
         if let Some(t) = base.last() {
-            panels.push(terms_panel(t));
+            charts.push(terms_chart(t));
         }
     }
-    let deviation = |t: &Trace| crate::plot::Series {
-        name: label(t),
-        points: t
+    let deviation = |(k, t): (usize, &Trace)| {
+        let points = t
             .samples
             .iter()
             .map(|s| (s.time, s.deviation_percent))
-            .collect(),
+            .collect();
+        line(label(t), points, k)
     };
-    // Unstable runs get their own panel, so they do not flatten the others to zero.
+    // Unstable runs get their own chart, so they do not flatten the others to zero.
     let (stable, unstable): (Vec<&Trace>, Vec<&Trace>) = r
         .traces
         .iter()
@@ -615,12 +643,11 @@ pub fn plot(r: &EnergyReport, path: &std::path::Path) -> Result<(), crate::plot:
         (unstable, "Deviation of total energy: unstable runs"),
     ] {
         if !runs.is_empty() {
-            panels.push(crate::plot::Panel {
-                title: title.into(),
-                y_label: "deviation [%]".into(),
-                series: runs.into_iter().map(deviation).collect(),
-            });
+            charts.push((
+                time_chart(title.into(), "deviation [%]"),
+                runs.into_iter().enumerate().map(deviation).collect(),
+            ));
         }
     }
-    crate::plot::line_panels(path, "t [s]", &panels)
+    stacked_charts(path, &charts)
 }

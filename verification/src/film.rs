@@ -180,6 +180,12 @@ pub struct FilmRun {
     pub l2_rel_error_percent: f64,
     /// Max error against the steady profile, relative to its peak `G L²/(2ν)`, %.
     pub max_rel_error_percent: f64,
+    /// The smallest and largest relative L2 error against the steady profile over
+    /// the last second, sampled at the first step on or after every 0.1 s of
+    /// `[end − 1 s, end]`, %. The error at the end time is one sample of a quantity
+    /// that fluctuates: the lattice's rows slide past each other, and the kernel
+    /// sums change with their offsets.
+    pub l2_rel_error_percent_last_second: [f64; 2],
     /// Relative L2 error against the transient series at the end time, %.
     pub transient_l2_rel_error_percent: f64,
     /// Max error against the transient series, relative to its surface value, %.
@@ -201,6 +207,9 @@ pub struct FilmRun {
     pub samples: Vec<(f64, f64)>,
 }
 
+/// The window before the end time over which the error's range is sampled \[s\].
+const LAST_SECOND: f64 = 1.0;
+
 struct RunFilm {
     threads: usize,
 }
@@ -215,17 +224,32 @@ impl SolverTypes for RunFilm {
         let started = std::time::Instant::now();
         let (mut solver, _) = build_solver::<T, D, K, B>(case, self.threads)?;
         let end = case.time.end;
+        let film = analytic_of(case);
+        let profile = |solver: &sphlab::solver::Solver<T, D, K, B>| -> Vec<(f64, f64)> {
+            let p = &solver.particles;
+            (0..p.n_fluid)
+                .map(|i| (p.x[i][1].to_f64(), p.v[i][0].to_f64()))
+                .collect()
+        };
+        let steady_l2 = |samples: &[(f64, f64)]| {
+            profile_error(samples, |y| film.steady(y), film.steady_peak()).l2_rel_percent
+        };
+        // Sampled where a step happens to end, so that the samples do not change
+        // the steps.
+        let mut next_sample = (end - LAST_SECOND).max(0.0);
+        let mut last_second = [f64::INFINITY, f64::NEG_INFINITY];
         solver.in_pool(|solver| {
             while solver.time < end - 1e-12 {
                 solver.step(end)?;
+                if solver.time >= next_sample - 1e-12 {
+                    let e = steady_l2(&profile(solver));
+                    last_second = [last_second[0].min(e), last_second[1].max(e)];
+                    next_sample += LAST_SECOND / 10.0;
+                }
             }
             Ok::<(), sphlab::solver::StepError>(())
         })?;
-        let p = &solver.particles;
-        let samples: Vec<(f64, f64)> = (0..p.n_fluid)
-            .map(|i| (p.x[i][1].to_f64(), p.v[i][0].to_f64()))
-            .collect();
-        let film = analytic_of(case);
+        let samples = profile(&solver);
         let steady = profile_error(&samples, |y| film.steady(y), film.steady_peak());
         let transient = profile_error(
             &samples,
@@ -240,6 +264,7 @@ impl SolverTypes for RunFilm {
             dx: case.spacing(),
             l2_rel_error_percent: steady.l2_rel_percent,
             max_rel_error_percent: steady.max_rel_percent,
+            l2_rel_error_percent_last_second: last_second,
             transient_l2_rel_error_percent: transient.l2_rel_percent,
             transient_max_rel_error_percent: transient.max_rel_percent,
             paper_error_percent: None,
@@ -302,10 +327,32 @@ pub struct FilmStudy {
     pub wall_seconds: f64,
 }
 
+/// One progress line on stderr for a finished run.
+fn report_progress(row: &FilmRow, n: usize, result: &Result<FilmRun, RunError>) {
+    match result {
+        Ok(r) => eprintln!(
+            "verify: film, {}, {n} particles: L2 {:.3} %, max {:.3} % (paper {}), {} steps, {:.1} s",
+            row.label(),
+            r.l2_rel_error_percent,
+            r.max_rel_error_percent,
+            r.paper_error_percent
+                .map_or("-".to_owned(), |p| format!("{p} %")),
+            r.steps,
+            r.wall_seconds
+        ),
+        Err(e) => eprintln!("verify: film, {}, {n} particles: failed: {e}", row.label()),
+    }
+}
+
 /// Runs the study over `rows` × `counts`, reporting progress on stderr.
 ///
+/// The runs are independent and small (10²–70² particles), so they run side by
+/// side, one worker thread each, on `threads` workers (0: all cores), largest
+/// first so that the workers finish together. One thread per run also keeps each
+/// run's sums in a fixed order. Progress lines come as runs finish.
+///
 /// # Errors
-/// The first [`RunError`].
+/// The first [`RunError`], in row order.
 pub fn study(
     rows: &[FilmRow],
     counts: &[usize],
@@ -313,35 +360,57 @@ pub fn study(
     threads: usize,
 ) -> Result<FilmStudy, RunError> {
     let started = std::time::Instant::now();
-    let mut runs = Vec::new();
-    let mut observed_order = Vec::new();
-    for row in rows {
-        let mut these = Vec::new();
-        for &n in counts {
-            eprintln!("verify: film, {}, {n} particles ...", row.label());
-            let r = run(row, n, extra, threads)?;
-            eprintln!(
-                "verify:   L2 {:.3} %, max {:.3} % (paper {}), {} steps, {:.1} s",
-                r.l2_rel_error_percent,
-                r.max_rel_error_percent,
-                r.paper_error_percent
-                    .map_or("-".to_owned(), |p| format!("{p} %")),
-                r.steps,
-                r.wall_seconds
-            );
-            these.push(r);
-        }
-        let fit = |f: fn(&FilmRun) -> f64| {
-            fit_order(&these.iter().map(|r| (r.dx, f(r))).collect::<Vec<_>>())
-        };
-        observed_order.push(RowOrder {
-            boundary: row.boundary.to_string(),
-            surface_h_factor: row.surface_h_factor,
-            l2: fit(|r| r.l2_rel_error_percent),
-            max: fit(|r| r.max_rel_error_percent),
-        });
-        runs.extend(these);
+    let mut jobs: Vec<(usize, usize)> = (0..rows.len())
+        .flat_map(|r| (0..counts.len()).map(move |c| (r, c)))
+        .collect();
+    // Steps grow as n and particles as n², so the cost goes as counts².
+    jobs.sort_by_key(|&(_, c)| std::cmp::Reverse(counts[c]));
+    let workers = match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
     }
+    .min(jobs.len().max(1));
+    let results: Vec<std::sync::Mutex<Option<Result<FilmRun, RunError>>>> = (0..rows.len()
+        * counts.len())
+        .map(|_| std::sync::Mutex::new(None))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&(r, c)) = jobs.get(k) else { break };
+                let (row, n) = (&rows[r], counts[c]);
+                let result = run(row, n, extra, 1);
+                report_progress(row, n, &result);
+                *results[r * counts.len() + c]
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(result);
+            });
+        }
+    });
+    let mut runs = Vec::with_capacity(results.len());
+    for slot in results {
+        let result = slot
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        runs.push(result.expect("every job ran")?);
+    }
+    let observed_order = rows
+        .iter()
+        .zip(runs.chunks(counts.len().max(1)))
+        .map(|(row, these)| {
+            let fit = |f: fn(&FilmRun) -> f64| {
+                fit_order(&these.iter().map(|r| (r.dx, f(r))).collect::<Vec<_>>())
+            };
+            RowOrder {
+                boundary: row.boundary.to_string(),
+                surface_h_factor: row.surface_h_factor,
+                l2: fit(|r| r.l2_rel_error_percent),
+                max: fit(|r| r.max_rel_error_percent),
+            }
+        })
+        .collect();
     let first = rows
         .first()
         .map(|row| case(row, counts.first().copied().unwrap_or(100), extra))
@@ -359,7 +428,10 @@ pub fn markdown(study: &FilmStudy, plots: &[PathBuf]) -> String {
     let mut md = String::from("# Film flow down an inclined plane: convergence (SPEC §7)\n\n");
     md += "Relative error of the x-velocity at t = 4 s against the steady profile (26), \
            in %, over every fluid particle. L2: `sqrt(Σ(u−u_e)²/Σu_e²)`; max: \
-           `max|u−u_e| / u_peak`. The paper does not state its norm.\n\n";
+           `max|u−u_e| / u_peak`. The paper does not state its norm. \
+           \"low\" and \"high\" are the smallest and largest L2 error sampled every 0.1 s \
+           over the last second: the error fluctuates as the lattice's rows slide past \
+           each other.\n\n";
     let mut counts: Vec<usize> = study.rows.iter().map(|r| r.particles).collect();
     counts.sort_unstable();
     counts.dedup();
@@ -391,6 +463,12 @@ pub fn markdown(study: &FilmStudy, plots: &[PathBuf]) -> String {
                 &(|r: &FilmRun| Some(r.l2_rel_error_percent)) as &dyn Fn(&FilmRun) -> Option<f64>,
             ),
             ("ours, max", &|r: &FilmRun| Some(r.max_rel_error_percent)),
+            ("ours, L2 low, last second", &|r: &FilmRun| {
+                Some(r.l2_rel_error_percent_last_second[0])
+            }),
+            ("ours, L2 high, last second", &|r: &FilmRun| {
+                Some(r.l2_rel_error_percent_last_second[1])
+            }),
             ("paper", &|r: &FilmRun| r.paper_error_percent),
         ] {
             md += &format!("| {label} | {norm} |");

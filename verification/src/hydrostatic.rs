@@ -58,12 +58,7 @@ impl SolverTypes for Settle {
         let started = std::time::Instant::now();
         let (mut solver, scene) = build_solver::<T, D, K, B>(case, self.threads)?;
         let end = case.time.end;
-        solver.in_pool(|solver| {
-            while solver.time < end - 1e-12 {
-                solver.step(end)?;
-            }
-            Ok::<(), sphlab::solver::StepError>(())
-        })?;
+        solver.run_to(end)?;
         let depth = case.reference_depth();
         let dx = case.spacing();
         let g = case.fluid.gravity;

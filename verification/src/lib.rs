@@ -10,9 +10,9 @@
 //! [`channel`] (start-up of Poiseuille and Couette flow) against the series of
 //! [`analytic`], [`energy`] (the dam break's energy budget beside the paper's
 //! Table 4, and its Δt refinement) and [`precision`] (f32 against f64). They share
-//! [`order::fit_order`], which fits an observed order of convergence, [`report`],
-//! which writes the files, and [`plot`], which draws line plots. [`perf`] is the
-//! throughput report (timings, not a study).
+//! [`order::fit_order`], which fits an observed order of convergence, and [`report`],
+//! which writes the files; their line plots come from [`sphlab::output::chart`].
+//! [`perf`] is the throughput report (timings, not a study).
 
 pub mod analytic;
 pub mod channel;
@@ -21,6 +21,5 @@ pub mod film;
 pub mod hydrostatic;
 pub mod order;
 pub mod perf;
-pub mod plot;
 pub mod precision;
 pub mod report;

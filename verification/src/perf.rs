@@ -223,12 +223,7 @@ impl SolverTypes for DamBreak<'_> {
             frame += 1;
             let target = (frame as f64 * interval).min(end);
             let started = Instant::now();
-            solver.in_pool(|s| {
-                while s.time < target - 1e-12 {
-                    s.step(target)?;
-                }
-                Ok::<_, RunError>(())
-            })?;
+            solver.run_to(target)?;
             solver_seconds += started.elapsed().as_secs_f64();
             let started = Instant::now();
             vtk.write(&frame_of(&solver))?;

@@ -191,7 +191,7 @@ pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<Precision
         traces.push(energy::trace(&case, 0.005, threads)?);
     }
     progress("dam break coarse f64, CFL perturbed by 1e-6");
-    let twin_case = energy::case("coarse", &[("time.cfl", "0.25000025")])?;
+    let twin_case = energy::case("coarse", &[("time.cfl", "0.2000002")])?;
     traces.push(energy::trace(&twin_case, 0.005, threads)?);
     let (t32, t64, twin) = (&traces[0], &traces[1], &traces[2]);
     let dx = t64.spacing;

@@ -88,6 +88,23 @@ fn film_study_100_to_900() {
 }
 
 #[test]
+#[ignore = "known shortfall: the Monaghan row misses the paper at 625 and 900 particles \
+            (6.87 % and 5.72 % against 6.7 % and 4.25 %); see film_study_100_to_900"]
+fn monaghan_row_at_or_below_the_paper_100_to_900() {
+    let study = film::study(&PAPER_ROWS[..1], &QUICK_COUNTS, &[], 0).expect("runs");
+    for r in errors(&study, 0) {
+        let paper = r.paper_error_percent.expect("paper counts");
+        assert!(
+            r.l2_rel_error_percent <= paper,
+            "{}: {:.3} % above the paper's {paper} % at {} particles",
+            PAPER_ROWS[0].label(),
+            r.l2_rel_error_percent,
+            r.particles
+        );
+    }
+}
+
+#[test]
 #[ignore = "the full study, 100-4900 particles, about 25 min on 2 cores; the Monaghan row \
             misses the paper at 625 and 900 particles (known shortfall, see above)"]
 fn film_study_full() {
