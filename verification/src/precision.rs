@@ -102,6 +102,10 @@ pub struct FilmPrecisionRow {
     pub l2_f32_percent: f64,
     /// Relative L2 error in f64, %.
     pub l2_f64_percent: f64,
+    /// Smallest and largest L2 error over the last second in f32, %.
+    pub l2_range_f32_percent: [f64; 2],
+    /// Smallest and largest L2 error over the last second in f64, %.
+    pub l2_range_f64_percent: [f64; 2],
     /// Max error relative to the peak in f32, %.
     pub max_f32_percent: f64,
     /// Max error relative to the peak in f64, %.
@@ -240,30 +244,37 @@ pub fn study(threads: usize, mut progress: impl FnMut(&str)) -> Result<Precision
     })
 }
 
-/// The film study's third row at 100–900 particles in f32 and f64.
+/// The film study's third row at 100–900 particles in f32 and f64 (each precision
+/// one [`crate::film::study`], its runs side by side).
 fn film_rows(
     threads: usize,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<FilmPrecisionRow>, RunError> {
     use crate::film::{self, PAPER_ROWS, QUICK_COUNTS};
-    let row = &PAPER_ROWS[2];
-    let mut out = Vec::new();
-    for n in QUICK_COUNTS {
+    let rows = &PAPER_ROWS[2..3];
+    let mut studies = Vec::new();
+    for precision in ["f32", "f64"] {
         progress(&format!(
-            "film, {}, {n} particles, f32 and f64",
-            row.label()
+            "film, {}, 100-900 particles, {precision}",
+            rows[0].label()
         ));
-        let f32_run = film::run(row, n, &[("precision".into(), "f32".into())], threads)?;
-        let f64_run = film::run(row, n, &[("precision".into(), "f64".into())], threads)?;
-        out.push(FilmPrecisionRow {
-            particles: n,
-            l2_f32_percent: f32_run.l2_rel_error_percent,
-            l2_f64_percent: f64_run.l2_rel_error_percent,
-            max_f32_percent: f32_run.max_rel_error_percent,
-            max_f64_percent: f64_run.max_rel_error_percent,
-        });
+        let set = [("precision".to_owned(), format!("\"{precision}\""))];
+        studies.push(film::study(rows, &QUICK_COUNTS, &set, threads)?);
     }
-    Ok(out)
+    Ok(studies[0]
+        .rows
+        .iter()
+        .zip(&studies[1].rows)
+        .map(|(a, b)| FilmPrecisionRow {
+            particles: a.particles,
+            l2_f32_percent: a.l2_rel_error_percent,
+            l2_f64_percent: b.l2_rel_error_percent,
+            l2_range_f32_percent: a.l2_rel_error_percent_last_second,
+            l2_range_f64_percent: b.l2_rel_error_percent_last_second,
+            max_f32_percent: a.max_rel_error_percent,
+            max_f64_percent: b.max_rel_error_percent,
+        })
+        .collect())
 }
 
 /// The Markdown report, with the verdicts drawn from the numbers.
@@ -361,11 +372,21 @@ pub fn markdown(r: &PrecisionReport) -> String {
         50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement
     );
     md += "\n## Film flow (Morris walls, h* = 2h, t = 4 s)\n\n\
-           | particles | L2 f32 [%] | L2 f64 [%] | max f32 [%] | max f64 [%] |\n|---|---|---|---|---|\n";
+           The L2 range is the smallest and largest error sampled every 0.1 s over \
+           t = 3–4 s.\n\n\
+           | particles | L2 f32 [%] | L2 f64 [%] | L2 range f32 [%] | L2 range f64 [%] | max f32 [%] | max f64 [%] |\n|---|---|---|---|---|---|---|\n";
     for f in &r.film {
         md += &format!(
-            "| {} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
-            f.particles, f.l2_f32_percent, f.l2_f64_percent, f.max_f32_percent, f.max_f64_percent
+            "| {} | {:.4} | {:.4} | {:.4}–{:.4} | {:.4}–{:.4} | {:.4} | {:.4} |\n",
+            f.particles,
+            f.l2_f32_percent,
+            f.l2_f64_percent,
+            f.l2_range_f32_percent[0],
+            f.l2_range_f32_percent[1],
+            f.l2_range_f64_percent[0],
+            f.l2_range_f64_percent[1],
+            f.max_f32_percent,
+            f.max_f64_percent
         );
     }
     let worst_twin = r
@@ -380,9 +401,7 @@ pub fn markdown(r: &PrecisionReport) -> String {
          a hydrostatic pressure error {:.2} Pa from f64's, so f64 positions would buy \
          nothing that can be measured here, and f32 itself is only {:.2} times as fast. Positions are \
          where f32 would fail first: in the dam break an f32 ulp is {:.1e} of a spacing, \
-         but in a 1 mm film each step's displacement is rounded by up to {:.1} %. The \
-         film study's f32/f64 rows above decide whether a mixed mode (f64 \
-         positions, f32 the rest) is needed.\n",
+         but in a 1 mm film each step's displacement is rounded by up to {:.1} %. {}\n",
         r.max_abs_deviation_percent.0,
         r.max_abs_deviation_percent.1,
         worst_front,
@@ -390,7 +409,32 @@ pub fn markdown(r: &PrecisionReport) -> String {
         hydro_gap,
         r.throughput.speed_ratio,
         o.f32_position_ulp_at_tank_length / (o.thousandth_of_spacing * 1e3),
-        50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement
+        50.0 * o.f32_position_ulp_at_1mm / o.film_step_displacement,
+        film_verdict(&r.film)
     );
     md
+}
+
+/// Whether the film rows call for f64 positions: only if f32 is worse than f64
+/// somewhere beyond f64's own fluctuation over the last second.
+fn film_verdict(film: &[FilmPrecisionRow]) -> String {
+    let worse: Vec<String> = film
+        .iter()
+        .filter(|f| f.l2_f32_percent > f.l2_range_f64_percent[1])
+        .map(|f| f.particles.to_string())
+        .collect();
+    if film.is_empty() {
+        "The film rows were not run.".into()
+    } else if worse.is_empty() {
+        "Yet on the film f32 is nowhere worse than f64 beyond f64's own fluctuation \
+         over the last second (table above), so f64 positions would buy nothing \
+         measurable there either."
+            .into()
+    } else {
+        format!(
+            "On the film f32 is worse than f64's whole range over the last second at {} \
+             particles: those runs would call for f64 positions.",
+            worse.join(", ")
+        )
+    }
 }
