@@ -57,6 +57,7 @@
 pub mod boundary;
 pub mod case;
 pub mod eos;
+pub mod implicit;
 pub mod kernel;
 pub mod neighbours;
 pub mod output;

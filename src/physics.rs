@@ -11,7 +11,7 @@ use crate::boundary::{BoundaryModel, Wall, WallParams};
 use crate::eos::Tait;
 use crate::kernel::{Kernel, KernelAt};
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
-use crate::viscosity::{ViscosityOperator, ViscousPair};
+use crate::viscosity::{Morris1997Laplacian, ViscosityOperator, ViscousPair};
 use crate::{Real, Tensor, Vector};
 use rayon::prelude::*;
 
@@ -658,4 +658,96 @@ fn well_conditioned_inverse<T: Real, const D: usize>(m: &Tensor<T, D>) -> Option
         }
     }
     Some(inv)
+}
+
+/// The pair coefficients of the Morris et al. (1997) Laplacian viscosity, for the
+/// implicit viscosity step: for every fluid particle `i` and every entry `j` of its
+/// neighbour list, the `c_ij` with which pass B's viscous acceleration reads
+/// `Σ_j c_ij (v_i − v_j)`, `v_j` the wall's velocity for a boundary particle `j`, whose
+/// wall factor `β` ([`BoundaryModel::viscous_wall_factor`]) is folded into `c_ij`.
+/// `coefficients[c]` runs parallel to `lists[c].list`; entries of boundary particles
+/// and of coincident pairs are zero. A gather, like the passes.
+pub fn laplacian_coefficients<T, const D: usize, K, B>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    coefficients: &mut [Vec<T>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+{
+    coefficients
+        .par_iter_mut()
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, (coefficients, list))| {
+            for k in 0..list.start.len().saturating_sub(1) {
+                let i = c * CHUNK + k;
+                let range = list.start[k] as usize..list.start[k + 1] as usize;
+                let row = &mut coefficients[range];
+                if i < f.n_fluid {
+                    laplacian_row::<T, D, K, B>(f, phys, i, list.of(k), row);
+                } else {
+                    row.fill(T::zero());
+                }
+            }
+        });
+}
+
+#[inline(never)]
+fn laplacian_row<T, const D: usize, K, B>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: &[u32],
+    row: &mut [T],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+{
+    let x_i = f.x[i];
+    let h_i = f.h[i];
+    let kernel_i = K::at::<T, D>(h_i);
+    let rho_i = f.rho[i];
+    let zero_stress = Tensor::<T, D>::zeros();
+    let mut wall_distance = WallDistance::new();
+    for (c_ij, &j) in row.iter_mut().zip(neighbours) {
+        let j = j as usize;
+        let Some(Pair {
+            x_ij,
+            r2,
+            h_ij,
+            grad,
+            ..
+        }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j)
+        else {
+            *c_ij = T::zero();
+            continue;
+        };
+        let pair = ViscousPair {
+            x_ij: &x_ij,
+            grad_w: &grad,
+            r2,
+            h_ij,
+            v_ij: Vector::zeros(),
+            rho_i,
+            rho_j: f.rho[j],
+            m_j: f.m[j],
+            stress_i: &zero_stress,
+            stress_j: &zero_stress,
+        };
+        let c = Morris1997Laplacian::coefficient(&pair, phys.mu);
+        *c_ij = if j >= f.n_fluid {
+            let d_a = if B::NEEDS_WALL_DISTANCE {
+                wall_distance.of(f, &x_i, j)
+            } else {
+                T::zero()
+            };
+            c * B::viscous_wall_factor(d_a, f.depth[j], &phys.walls)
+        } else {
+            c
+        };
+    }
 }

@@ -5,8 +5,11 @@
 //! monomorphised [`Solver`]; everything below that match is generic and static.
 
 use crate::boundary::{BoundaryModel, Monaghan1994, Morris1997, Reflective, WallParams};
-use crate::case::{BoundaryName, Case, CaseError, KernelName, Precision, ViscosityName};
+use crate::case::{
+    BoundaryName, Case, CaseError, KernelName, Precision, ViscosityName, ViscousStepName,
+};
 use crate::eos::{Stiffness, Tait};
+use crate::implicit::ViscousStep;
 use crate::kernel::{CubicSpline, Kernel, QuinticSpline, WendlandC2};
 use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, VtkSeries};
 use crate::physics::{ArtificialViscosity, Physics};
@@ -401,6 +404,10 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
     solver.container = Some(scene.container);
     solver.periodic = scene.periodic;
+    solver.viscous_step = match case.time.viscous_step {
+        ViscousStepName::Explicit => ViscousStep::Explicit,
+        ViscousStepName::Implicit => ViscousStep::Implicit,
+    };
     solver.surface = SurfaceTreatment {
         detect: case.surface.detect,
         h_factor: T::lit(case.surface.h_factor),

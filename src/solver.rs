@@ -2,6 +2,7 @@
 //! time step (eq. 20 plus viscous and body-force limits).
 
 use crate::boundary::{BoundaryModel, Wall};
+use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity};
 use crate::particles::Particles;
@@ -77,6 +78,14 @@ pub enum StepError {
         /// The cause.
         source: GridError,
     },
+    /// The implicit viscosity solve failed.
+    #[error("at t = {time:.6} s: {source}")]
+    ImplicitViscosity {
+        /// Simulated time \[s\].
+        time: f64,
+        /// The cause.
+        source: SolveError,
+    },
 }
 
 /// Wall-clock time spent in each phase of [`Solver::step`], summed over the steps
@@ -98,7 +107,7 @@ pub enum StepLimit {
     /// The acoustic (Courant) limit.
     #[default]
     Courant,
-    /// The viscous diffusion limit `0.125 h²/ν`.
+    /// The viscous diffusion limit `0.125 h²/ν` (explicit viscosity only).
     Viscous,
     /// The body-force limit `0.25 sqrt(h/|a|)`.
     Force,
@@ -187,6 +196,19 @@ fn hold_at_zero_pressure<T: Real>(rho0: T, rho: &mut T, rho_half: &mut T) {
     *rho_half = rho0;
 }
 
+/// The rates of the global energy accounts from the per-particle wall power: a sum
+/// in particle order, the same on any number of threads.
+fn wall_rates<T: Real>(power: &[WallPower<T>], m: &[T], n_fluid: usize) -> [f64; 3] {
+    let mut rate = [0.0; 3];
+    for (w, m) in power.iter().zip(m).take(n_fluid) {
+        let m = m.to_f64();
+        rate[0] += m * w.moving.to_f64();
+        rate[1] += m * w.exchange.to_f64();
+        rate[2] += m * w.lennard_jones.to_f64();
+    }
+    rate
+}
+
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
 /// kernel `K` and boundary model `B`.
 pub struct Solver<T: Real, const D: usize, K, B> {
@@ -221,6 +243,13 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// Free-surface detection and treatment (SPEC §7); off by default. See
     /// [`Solver::evaluate_rates`] for when flags, pressure and `h` change.
     pub surface: SurfaceTreatment<T>,
+    /// Explicit or implicit viscosity ([`crate::implicit`]); explicit by default.
+    /// Implicit takes effect only with [`Viscosity::Laplacian`] and `µ > 0` (the case
+    /// file refuses other combinations); it drops the viscous limit from
+    /// [`Solver::allowed_dt`].
+    pub viscous_step: ViscousStep,
+    /// Buffers and counters of the implicit viscosity step.
+    pub implicit: ImplicitViscosity<T, D>,
     detector: Dilts2000<T, D>,
     fresh_surface: Vec<bool>,
     surface_active: bool,
@@ -276,6 +305,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             last_dt: (0.0, StepLimit::Courant),
             reorder_every: 25,
             surface: SurfaceTreatment::default(),
+            viscous_step: ViscousStep::Explicit,
+            implicit: ImplicitViscosity::default(),
             detector: Dilts2000::new(),
             fresh_surface: Vec::new(),
             surface_active: false,
@@ -450,6 +481,11 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             self.update_pressure();
         }
         match self.viscosity {
+            // The implicit step adds the viscous terms after its solve.
+            Viscosity::Laplacian if self.implicit_viscosity() => {
+                self.rates::<Inviscid>();
+                self.laplacian_coefficients();
+            }
             Viscosity::Tensor => self.rates::<DeviatoricStress>(),
             Viscosity::Laplacian => self.rates::<Morris1997Laplacian>(),
             Viscosity::None => self.rates::<Inviscid>(),
@@ -458,6 +494,90 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             self.apply_surface_smoothing_lengths();
         }
         self.phase_times.forces += listed.elapsed();
+        Ok(())
+    }
+
+    /// Whether the viscosity is stepped implicitly ([`Solver::viscous_step`]).
+    pub fn implicit_viscosity(&self) -> bool {
+        self.viscous_step == ViscousStep::Implicit
+            && self.viscosity == Viscosity::Laplacian
+            && self.physics.mu > T::zero()
+    }
+
+    /// The Morris Laplacian's pair coefficients from the current lists into
+    /// `self.implicit`.
+    fn laplacian_coefficients(&mut self) {
+        self.implicit.shape_like(&self.neighbours.chunks);
+        let mut coefficients = std::mem::take(&mut self.implicit.coefficients);
+        let lists = &self.neighbours.chunks;
+        self.par.install(|| {
+            physics::laplacian_coefficients::<T, D, K, B>(
+                &self.fields(),
+                &self.physics,
+                lists,
+                &mut coefficients,
+            );
+        });
+        self.implicit.coefficients = coefficients;
+    }
+
+    /// The Laplacian viscous acceleration of every fluid particle at the current
+    /// velocities, as the implicit step's operator gives it (`L v`, from the pair
+    /// coefficients it assembles), for checks against the explicit pass. Rebuilds the
+    /// neighbour lists and the rates first.
+    ///
+    /// # Errors
+    /// [`StepError::Grid`] when the neighbour grid cannot be built.
+    pub fn implicit_operator_acceleration(&mut self) -> Result<Vec<Vector<T, D>>, StepError> {
+        self.evaluate_rates()?;
+        self.laplacian_coefficients();
+        let n_fluid = self.particles.n_fluid;
+        let mut out = vec![Vector::zeros(); n_fluid];
+        let (coefficients, lists, v) = (
+            &self.implicit.coefficients,
+            &self.neighbours.chunks,
+            &self.particles.v,
+        );
+        self.par
+            .install(|| implicit::apply(coefficients, lists, n_fluid, v, &mut out));
+        Ok(out)
+    }
+
+    /// The implicit viscosity step's solve for the kick of a step of `dt`: the
+    /// velocities it gives, then the viscous acceleration and heating at them, added
+    /// to `dv`, `du` and the wall power (see [`crate::implicit`]).
+    fn implicit_kick(&mut self, dt: T) -> Result<(), StepError> {
+        let kick = (self.dt_prev + dt) * T::lit(0.5);
+        let p = &self.particles;
+        let n_fluid = p.n_fluid;
+        let input = KickInput {
+            lists: &self.neighbours.chunks,
+            n_fluid,
+            m: &p.m,
+            v: &p.v,
+            v_half: &p.v_half,
+            dv: &p.dv,
+            kick,
+        };
+        self.implicit
+            .solve(&input)
+            .map_err(|source| StepError::ImplicitViscosity {
+                time: self.time,
+                source,
+            })?;
+        let Self {
+            particles: p,
+            neighbours,
+            implicit,
+            wall_power,
+            par,
+            ..
+        } = self;
+        let (dv, du, v) = (&mut p.dv, &mut p.du, &p.v);
+        par.install(|| {
+            implicit.add_viscous_terms(&neighbours.chunks, n_fluid, v, dv, du, wall_power);
+        });
+        self.accounts.rate = wall_rates(&self.wall_power, &self.particles.m, n_fluid);
         Ok(())
     }
 
@@ -471,6 +591,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             + self.stress.capacity() * size_of::<crate::Tensor<T, D>>()
             + self.order.capacity() * size_of::<u32>()
             + self.done.capacity()
+            + self.implicit.heap_bytes()
     }
 
     /// The read-only view of the state that the pair passes take.
@@ -557,16 +678,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         });
         self.particles.dv = dv;
         self.particles.du = du;
-        // A sum in particle order, the same on any number of threads.
-        let m = &self.particles.m;
-        let mut rate = [0.0; 3];
-        for (w, m) in power.iter().zip(m).take(self.particles.n_fluid) {
-            let m = m.to_f64();
-            rate[0] += m * w.moving.to_f64();
-            rate[1] += m * w.exchange.to_f64();
-            rate[2] += m * w.lennard_jones.to_f64();
-        }
-        self.accounts.rate = rate;
+        self.accounts.rate = wall_rates(&power, &self.particles.m, self.particles.n_fluid);
         self.wall_power = power;
     }
 
@@ -602,7 +714,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         });
         let mut dt = (self.stepping.cfl * h_min / signal, StepLimit::Courant);
         let nu = self.physics.mu / self.physics.eos.rho0;
-        if nu > T::zero() {
+        if nu > T::zero() && !self.implicit_viscosity() {
             let visc = T::lit(0.125) * h_min * h_min / nu;
             if visc < dt.0 {
                 dt = (visc, StepLimit::Viscous);
@@ -648,6 +760,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         } else {
             allowed
         };
+        if self.implicit_viscosity() {
+            self.implicit_kick(dt)?;
+        }
         self.advance(dt);
         self.time += dt.to_f64();
         self.steps += 1;

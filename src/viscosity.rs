@@ -73,10 +73,20 @@ impl ViscosityOperator for Morris1997Laplacian {
 
     #[inline(always)]
     fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
+        pair.v_ij * Self::coefficient(pair, mu)
+    }
+}
+
+impl Morris1997Laplacian {
+    /// The pair's factor `c_ij = m_j (µ_i + µ_j) x_ij·∇_i W_ij / (ρ_i ρ_j (r² + 0.01 h_ij²))`
+    /// of the acceleration `c_ij v_ij` \[1/s\]; it does not read `pair.v_ij`. It is
+    /// never positive for a kernel that decreases with r, which makes the implicit
+    /// step's matrix diagonally dominant (see [`crate::implicit`]).
+    #[inline(always)]
+    pub fn coefficient<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> T {
         let eta2 = T::lit(0.01) * pair.h_ij * pair.h_ij;
-        let f = pair.m_j * (mu + mu) * pair.x_ij.dot(pair.grad_w)
-            / (pair.rho_i * pair.rho_j * (pair.r2 + eta2));
-        pair.v_ij * f
+        pair.m_j * (mu + mu) * pair.x_ij.dot(pair.grad_w)
+            / (pair.rho_i * pair.rho_j * (pair.r2 + eta2))
     }
 }
 

@@ -133,6 +133,15 @@ pub trait BoundaryModel: Copy + Default + Send + Sync + std::fmt::Debug + 'stati
         v_a - v_wall
     }
 
+    /// `β` of `v_a − v_B = β (v_a − v_wall)`: the factor by which the viscous terms
+    /// see the fluid's velocity relative to the wall across a boundary particle.
+    /// [`Self::viscous_relative_velocity`] is linear in `v_a`, so the implicit
+    /// viscosity step puts `β` into its matrix. 1 unless a model extrapolates.
+    #[inline(always)]
+    fn viscous_wall_factor<T: Real>(_d_a: T, _d_b: T, _params: &WallParams<T>) -> T {
+        T::one()
+    }
+
     /// Whether [`Self::viscous_relative_velocity`] needs the distances (so the pair
     /// loop can skip computing them).
     const NEEDS_WALL_DISTANCE: bool = false;

@@ -29,11 +29,15 @@ impl BoundaryModel for Morris1997 {
         d_b: T,
         params: &WallParams<T>,
     ) -> Vector<T, D> {
-        let beta = if d_a > T::zero() {
+        (v_a - v_wall) * Self::viscous_wall_factor(d_a, d_b, params)
+    }
+
+    #[inline(always)]
+    fn viscous_wall_factor<T: Real>(d_a: T, d_b: T, params: &WallParams<T>) -> T {
+        if d_a > T::zero() {
             (T::one() + d_b / d_a).min(params.beta_max)
         } else {
             params.beta_max
-        };
-        (v_a - v_wall) * beta
+        }
     }
 }

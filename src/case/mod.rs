@@ -204,6 +204,28 @@ names! {
 }
 
 names! {
+    /// How the physical viscosity enters the time step (`time.viscous_step`).
+    pub enum ViscousStepName {
+        /// With the other forces, under the viscous limit `Δt ≤ 0.125 h²/ν`.
+        Explicit => "explicit",
+        /// Backward Euler in the velocity kick, one sparse solve per step, so that
+        /// only the Courant and force limits bound `Δt` (needs `viscosity =
+        /// "laplacian"`).
+        Implicit => "implicit",
+    }
+}
+
+impl ViscousStepName {
+    fn is_explicit(&self) -> bool {
+        *self == Self::Explicit
+    }
+
+    const fn explicit() -> Self {
+        Self::Explicit
+    }
+}
+
+names! {
     /// Which initial configuration `[geometry]` describes.
     pub enum GeometryKind {
         /// A gate-held water column released over a wet (or dry) bed.
@@ -510,6 +532,13 @@ pub struct Time {
     /// Fixed time step, s; `None` for the adaptive step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
+    /// Explicit or implicit viscosity. Left out of the serialised case when
+    /// explicit, so the settings of existing runs read as before.
+    #[serde(
+        default = "ViscousStepName::explicit",
+        skip_serializing_if = "ViscousStepName::is_explicit"
+    )]
+    pub viscous_step: ViscousStepName,
 }
 
 /// Free-surface detection (Dilts 2000) and the treatment of surface particles:

@@ -48,7 +48,7 @@ const FLUID: &[&str] = &["density", "viscosity", "gravity"];
 const EOS: &[&str] = &["gamma", "stiffness", "stiffness_factor", "sound_speed"];
 const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
 const WALLS: &[&str] = &["lj_factor", "lj_strength", "beta_max"];
-const TIME: &[&str] = &["end", "cfl", "dt"];
+const TIME: &[&str] = &["end", "cfl", "dt", "viscous_step"];
 const SURFACE: &[&str] = &["detect", "h_factor", "every"];
 const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png"];
 
@@ -470,6 +470,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         )?,
         cfl: s.f64_or("cfl", 0.25)?,
         dt: s.opt_f64("dt")?,
+        viscous_step: s.name_or("viscous_step", super::ViscousStepName::Explicit)?,
     };
     s.finish()?;
 

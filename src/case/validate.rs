@@ -1,6 +1,6 @@
 //! Range checks: every non-physical value is an error naming its key.
 
-use super::{Case, CaseError, Geometry};
+use super::{Case, CaseError, Geometry, ViscosityName, ViscousStepName};
 use std::fmt::Display;
 
 /// Checks one value: finite, and `ok` true, else `key: must be {rule} (got {value})`.
@@ -106,6 +106,17 @@ impl Case {
         check("time.cfl", t.cfl, t.cfl > 0.0 && t.cfl <= 1.0, "in (0, 1]")?;
         if let Some(dt) = t.dt {
             positive("time.dt", dt)?;
+        }
+        if t.viscous_step == ViscousStepName::Implicit && self.viscosity != ViscosityName::Laplacian
+        {
+            return Err(CaseError::invalid(
+                "time.viscous_step",
+                format!(
+                    "\"implicit\" needs viscosity = \"laplacian\" (the operator the sparse \
+                     solve assembles), got viscosity = \"{}\"; use \"explicit\" with it",
+                    self.viscosity
+                ),
+            ));
         }
 
         let k = self.surface.h_factor;
