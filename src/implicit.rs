@@ -64,6 +64,9 @@ pub enum SolveError {
     /// gradient points outwards, or non-finite state).
     #[error("the implicit viscosity matrix is not positive definite ({0})")]
     NotPositiveDefinite(String),
+    /// The symbolic analysis failed (out of memory, or an index overflow).
+    #[error("the implicit viscosity matrix could not be analysed ({0})")]
+    Analysis(String),
 }
 
 /// The buffers of the implicit step, kept from step to step.
@@ -224,11 +227,13 @@ impl<T: Real, const D: usize> ImplicitViscosity<T, D> {
     /// `input.lists`.
     ///
     /// Allocates only when the sparsity pattern differs from the one last analysed
-    /// (a new AMD ordering and symbolic factorisation) or when a buffer must grow.
+    /// (a new AMD ordering and symbolic factorisation, inside faer) or when a buffer
+    /// must grow; the pattern changes whenever a pair enters or leaves a neighbour
+    /// list and at every reordering by cell.
     ///
     /// # Errors
     /// [`SolveError::NotPositiveDefinite`] when the factorisation meets a
-    /// non-positive pivot.
+    /// non-positive pivot, [`SolveError::Analysis`] when the analysis fails.
     pub(crate) fn solve(&mut self, input: &KickInput<'_, T, D>) -> Result<(), SolveError> {
         let n = input.n_fluid;
         self.assemble(input);
@@ -244,7 +249,7 @@ impl<T: Real, const D: usize> ImplicitViscosity<T, D> {
                 SymmetricOrdering::Amd,
                 CholeskySymbolicParams::default(),
             )
-            .map_err(|e| SolveError::NotPositiveDefinite(format!("{e:?}")))?;
+            .map_err(|e| SolveError::Analysis(format!("{e:?}")))?;
             self.symbolic = Some(symbolic);
             self.analysed_col_ptr.clone_from(&self.col_ptr);
             self.analysed_row_idx.clone_from(&self.row_idx);
