@@ -105,8 +105,10 @@ fn monaghan_row_at_or_below_the_paper_100_to_900() {
 }
 
 #[test]
-#[ignore = "the full study, 100-4900 particles, about 25 min on 2 cores; the Monaghan row \
-            misses the paper at 625 and 900 particles (known shortfall, see above)"]
+#[ignore = "the full study, 100-4900 particles, about 70 min on a busy 2-core machine; \
+            known shortfalls: the Monaghan row misses the paper from 625 particles on \
+            (2.46 % against 2.24 % at 4900) and h* = 2h misses it at 4900 (0.123 % \
+            against 0.12 %)"]
 fn film_study_full() {
     let study = film::study(&PAPER_ROWS, &PARTICLE_COUNTS, &[], 0).expect("runs");
     for (k, row) in PAPER_ROWS.iter().enumerate() {
