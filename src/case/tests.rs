@@ -25,11 +25,13 @@ fn every_case_file_parses_and_validates() {
 #[test]
 fn empty_file_is_the_papers_dam_break() {
     // The shipped case differs from the schema's (the paper's) defaults only in the
-    // artificial viscosity, which its comment explains.
+    // artificial viscosity and the Courant number, which its comments explain.
     let empty = Case::from_toml_str("").unwrap();
     let mut shipped = Case::default_dam_break();
     assert_eq!(shipped.artificial_viscosity.alpha, 0.1);
+    assert_eq!(shipped.time.cfl, 0.2);
     shipped.artificial_viscosity.alpha = 1.0;
+    shipped.time.cfl = 0.25;
     assert_eq!(empty, shipped);
 }
 
