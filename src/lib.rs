@@ -63,6 +63,7 @@ pub mod neighbours;
 pub mod output;
 pub mod particles;
 pub mod physics;
+pub mod profile;
 pub mod real;
 pub mod run;
 pub mod scene;

@@ -13,6 +13,7 @@ use crate::implicit::ViscousStep;
 use crate::kernel::{CubicSpline, Kernel, QuinticSpline, WendlandC2};
 use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, VtkSeries};
 use crate::physics::{ArtificialViscosity, Physics};
+use crate::profile::{Profile, Region, Source, GRID_PER_SPACING};
 use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
 use crate::solver::{EnergyBudget, Parallelism, Solver, StepError, TimeStepping};
 use crate::surface::SurfaceTreatment;
@@ -452,6 +453,64 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     }
 }
 
+/// The name of the free-surface file at time `t`: `t0.156.csv` (milliseconds, or
+/// more digits when the time needs them).
+pub fn surface_file_name(t: f64) -> String {
+    let mut text = format!("{t:.3}");
+    if (text.parse::<f64>().unwrap_or(f64::NAN) - t).abs() > 1e-9 {
+        text = format!("{t:.6}");
+    }
+    format!("t{text}.csv")
+}
+
+/// The free surface of a tank or channel run at the solver's current time (see
+/// [`crate::profile`]): the colour function of the fluid and the fixed walls, in the
+/// tank's inside kept one spacing off the side walls and the floor, up to the wall
+/// tops or above the highest fluid particle.
+pub fn profile_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    case: &Case,
+) -> Profile {
+    let p = &s.particles;
+    let dx = case.spacing();
+    let moving: Vec<bool> = s
+        .walls
+        .iter()
+        .map(|w| w.velocity.norm() > T::zero())
+        .collect();
+    let sources: Vec<Source<D>> = (0..p.len())
+        .filter(|&i| p.is_fluid(i) || !moving[usize::from(p.wall[i])])
+        .map(|i| Source {
+            x: std::array::from_fn(|k| p.x[i][k].to_f64()),
+            volume: (p.m[i] / p.rho[i]).to_f64(),
+            h: p.h0[i].to_f64(),
+        })
+        .collect();
+    let highest = (0..p.n_fluid)
+        .map(|i| p.x[i][1].to_f64())
+        .filter(|y| y.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = s.container.unwrap_or_else(|| {
+        let far = T::lit(1e30);
+        (Vector::from_element(-far), Vector::from_element(far))
+    });
+    let x_lo = lo[0].to_f64().max(-1e6) + dx;
+    let x_hi = hi[0].to_f64().min(1e6) - dx;
+    let y_lo = lo[1].to_f64().max(-1e6) + dx;
+    let y_hi = case
+        .geometry
+        .tank_height()
+        .max(highest + 2.0 * case.smoothing_length() * K::SUPPORT);
+    let region = Region {
+        lo: [x_lo, y_lo],
+        hi: [x_hi.max(x_lo), y_hi.max(y_lo)],
+        cell: GRID_PER_SPACING * dx,
+        plane: [0.5 * case.geometry.tank_width()],
+        spacing: dx,
+    };
+    Profile::extract::<K, D>(s.time, &sources, &region)
+}
+
 /// Diagnostics of the fluid at one instant.
 struct Diagnostics {
     energy: EnergyBudget,
@@ -671,6 +730,14 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             };
             output::render_particles(&out.join(&name), &frame_of(solver), &is_boundary, &style)?;
             pictures.push(name);
+        }
+        if snapshot_due && write && case.output.surface {
+            let dir = out.join("surface");
+            std::fs::create_dir_all(&dir).map_err(|source| OutputError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            profile_of(solver, case).write_csv(&dir.join(surface_file_name(solver.time)))?;
         }
         Ok(())
     };

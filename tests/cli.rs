@@ -350,6 +350,41 @@ fn good_short_run_writes_every_output() {
         "no surface particles: {text}"
     );
     assert!(has(&out, "png"), "no PNG picture");
+
+    // The free surface at the end (a snapshot time): the line of the water at rest,
+    // within a spacing of the depth across the middle of the tank.
+    let surface = std::fs::read_to_string(out.join("surface/t0.010.csv"))
+        .expect("surface/t0.010.csv written");
+    let mut lines = surface.lines();
+    assert_eq!(lines.next(), Some("curve,x_m,y_m,cavity"));
+    let case_text = std::fs::read_to_string(&case).expect("case file readable");
+    let case = sphlab::case::Case::from_toml_str(&case_text).expect("shipped case is valid");
+    let (depth, length, dx) = (
+        case.reference_depth(),
+        case.geometry.tank_length(),
+        number("spacing"),
+    );
+    let mut middle = 0;
+    for line in lines {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().expect("a number"))
+            .collect();
+        assert_eq!(v.len(), 4, "row {line}");
+        assert_eq!(v[3], 0.0, "the tank at rest traps no air: {line}");
+        if (v[1] - 0.5 * length).abs() < length / 6.0 {
+            middle += 1;
+            assert!(
+                (v[2] - depth).abs() < dx,
+                "surface at y = {} against depth {depth}",
+                v[2]
+            );
+        }
+    }
+    assert!(
+        middle > 10,
+        "only {middle} surface points across the middle"
+    );
 }
 
 /// A run that blows up (a fixed step far above the acoustic limit) must stop with

@@ -567,6 +567,9 @@ pub struct Output {
     pub vtk: bool,
     /// Write PNG pictures.
     pub png: bool,
+    /// Write the free-surface profile `surface/t<time>.csv` at every snapshot time
+    /// (see [`crate::profile`]).
+    pub surface: bool,
 }
 
 impl Case {

@@ -50,7 +50,7 @@ const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
 const WALLS: &[&str] = &["lj_factor", "lj_strength", "beta_max"];
 const TIME: &[&str] = &["end", "cfl", "dt", "viscous_step"];
 const SURFACE: &[&str] = &["detect", "h_factor", "every"];
-const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png"];
+const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png", "surface"];
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
 /// surface velocity (5e-5 m/s), so density varies by ~(1/200)² and the Courant
@@ -502,6 +502,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         snapshots: s.f64_array_or("snapshots", default_snapshots)?,
         vtk: s.bool_or("vtk", true)?,
         png: s.bool_or("png", true)?,
+        surface: s.bool_or("surface", true)?,
     };
     s.finish()?;
     top.finish()?;

@@ -20,7 +20,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 pub use self::csv::CsvSeries;
-pub use self::picture::{render_particles, PictureStyle};
+pub use self::picture::{render_panels, render_particles, Overlay, Panel, PictureStyle};
 pub use self::vtk::VtkSeries;
 
 /// One output frame, in f64, independent of the solver's precision and dimension.
@@ -247,6 +247,9 @@ pub enum StyleDefect {
     /// `max_speed` is zero, negative or not finite.
     #[error("max_speed {0} must be finite and positive")]
     BadMaxSpeed(f64),
+    /// A grid of panels with no panels or no columns.
+    #[error("a grid of panels needs at least one panel and one column")]
+    NoPanels,
 }
 
 /// Result type of the output writers.

@@ -77,31 +77,104 @@ pub fn render_particles(
     is_boundary: &[bool],
     style: &PictureStyle,
 ) -> Result<()> {
-    let invalid_frame = |defect| OutputError::InvalidFrame {
-        path: path.to_path_buf(),
-        defect,
-    };
-    frame.check().map_err(invalid_frame)?;
-    if is_boundary.len() != frame.len() {
-        return Err(invalid_frame(FrameDefect::MaskLength {
-            expected: frame.len(),
-            got: is_boundary.len(),
-        }));
-    }
-    let layout = Layout::new(style).map_err(|reason| OutputError::InvalidStyle {
+    render_panels(
+        path,
+        &[Panel {
+            frame,
+            is_boundary,
+            style: style.clone(),
+            overlays: Vec::new(),
+        }],
+        1,
+    )
+}
+
+/// Points or lines drawn over the particles of a [`Panel`], in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Overlay {
+    /// The points; a line joins consecutive points.
+    pub points: Vec<[f64; 2]>,
+    /// Draw a line through the points (`true`) or a ring at each (`false`).
+    pub line: bool,
+    /// Colour, RGB.
+    pub colour: [u8; 3],
+}
+
+/// One picture of a grid drawn by [`render_panels`].
+#[derive(Clone, Debug)]
+pub struct Panel<'a> {
+    /// The particles.
+    pub frame: &'a ParticleFrame,
+    /// Which particles are boundary particles.
+    pub is_boundary: &'a [bool],
+    /// Title, bounds, colour scale.
+    pub style: PictureStyle,
+    /// Drawn over the particles, in order.
+    pub overlays: Vec<Overlay>,
+}
+
+/// One PNG of several [`render_particles`] pictures on a grid of `columns` columns,
+/// filled row by row, each with its own title, colour bar and overlays. Every panel
+/// gets the size of the largest.
+///
+/// # Errors
+/// As [`render_particles`], for any panel; [`OutputError::InvalidStyle`] also for no
+/// panels or no columns.
+pub fn render_panels(path: &Path, panels: &[Panel<'_>], columns: usize) -> Result<()> {
+    let invalid_style = |reason| OutputError::InvalidStyle {
         path: path.to_path_buf(),
         reason,
-    })?;
-    register_fonts(path)?;
-
-    let max_speed = match style.max_speed {
-        Some(v) => v,
-        None => fastest_fluid(frame, is_boundary),
     };
-    draw(path, frame, is_boundary, style, &layout, max_speed).map_err(|message| OutputError::Plot {
+    if panels.is_empty() || columns == 0 {
+        return Err(invalid_style(StyleDefect::NoPanels));
+    }
+    let mut layouts = Vec::with_capacity(panels.len());
+    for panel in panels {
+        let invalid_frame = |defect| OutputError::InvalidFrame {
+            path: path.to_path_buf(),
+            defect,
+        };
+        panel.frame.check().map_err(invalid_frame)?;
+        if panel.is_boundary.len() != panel.frame.len() {
+            return Err(invalid_frame(FrameDefect::MaskLength {
+                expected: panel.frame.len(),
+                got: panel.is_boundary.len(),
+            }));
+        }
+        layouts.push(Layout::new(&panel.style).map_err(invalid_style)?);
+    }
+    register_fonts(path)?;
+    let columns = columns.min(panels.len());
+    let rows = panels.len().div_ceil(columns);
+    let cell = (
+        layouts.iter().map(|l| l.width).max().unwrap_or(1),
+        layouts.iter().map(|l| l.height).max().unwrap_or(1),
+    );
+    let size = (cell.0 * columns as u32, cell.1 * rows as u32);
+    if size.1 > MAX_HEIGHT * 2 {
+        return Err(invalid_style(StyleDefect::TooTall {
+            height: u64::from(size.1),
+            max: MAX_HEIGHT * 2,
+        }));
+    }
+    let plot_error = |message| OutputError::Plot {
         path: path.to_path_buf(),
         message,
-    })
+    };
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_error(e.to_string()))?;
+    for (k, (panel, layout)) in panels.iter().zip(&layouts).enumerate() {
+        let (row, col) = ((k / columns) as u32, (k % columns) as u32);
+        let area = root
+            .clone()
+            .shrink((col * cell.0, row * cell.1), (layout.width, layout.height));
+        let max_speed = match panel.style.max_speed {
+            Some(v) => v,
+            None => fastest_fluid(panel.frame, panel.is_boundary),
+        };
+        draw(&area, panel, layout, max_speed).map_err(plot_error)?;
+    }
+    root.present().map_err(|e| plot_error(e.to_string()))
 }
 
 /// Sizes of the image and its parts, fixed before anything is drawn.
@@ -191,17 +264,14 @@ fn fastest_fluid(frame: &ParticleFrame, is_boundary: &[bool]) -> f64 {
     }
 }
 
-fn draw(
-    path: &Path,
-    frame: &ParticleFrame,
-    is_boundary: &[bool],
-    style: &PictureStyle,
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panel: &Panel<'_>,
     layout: &Layout,
     max_speed: f64,
 ) -> std::result::Result<(), String> {
+    let style = &panel.style;
     let ([x0, x1], [y0, y1]) = style.bounds;
-    let root = BitMapBackend::new(path, (layout.width, layout.height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (title_area, body) = root.split_vertically(TITLE_HEIGHT);
     title_area
         .draw_text(
@@ -235,10 +305,46 @@ fn draw(
         .map_err(|e| e.to_string())?;
 
     let plot = chart.plotting_area().strip_coord_spec();
-    draw_particles(&plot, frame, is_boundary, style, max_speed)?;
+    draw_particles(&plot, panel.frame, panel.is_boundary, style, max_speed)?;
+    draw_overlays(&plot, &panel.overlays, style)?;
 
-    draw_colour_bar(&bar_side, layout, max_speed)?;
-    root.present().map_err(|e| e.to_string())
+    draw_colour_bar(&bar_side, layout, max_speed)
+}
+
+fn draw_overlays<DB: DrawingBackend>(
+    plot: &DrawingArea<DB, Shift>,
+    overlays: &[Overlay],
+    style: &PictureStyle,
+) -> std::result::Result<(), String> {
+    let ([x0, x1], [y0, y1]) = style.bounds;
+    let (w, h) = plot.dim_in_pixel();
+    // Far-off points saturate instead of wrapping.
+    let to_pixel = |p: &[f64; 2]| {
+        (
+            ((p[0] - x0) / (x1 - x0) * f64::from(w)).round() as i32,
+            (f64::from(h) - (p[1] - y0) / (y1 - y0) * f64::from(h)).round() as i32,
+        )
+    };
+    for overlay in overlays {
+        let [r, g, b] = overlay.colour;
+        let colour = RGBColor(r, g, b);
+        let pixels: Vec<(i32, i32)> = overlay
+            .points
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+            .map(to_pixel)
+            .collect();
+        if overlay.line {
+            plot.draw(&PathElement::new(pixels, colour.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+        } else {
+            for p in pixels {
+                plot.draw(&Circle::new(p, 4, colour.stroke_width(2)))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn draw_particles<DB: DrawingBackend>(
@@ -524,6 +630,57 @@ mod tests {
         if let Some(copy) = std::env::var_os("SPHLAB_PICTURE_OUT") {
             std::fs::copy(&path, copy).unwrap();
         }
+    }
+
+    #[test]
+    fn panels_tile_the_image_and_overlays_are_drawn() {
+        let dir = temp_dir("panels");
+        let (frame, boundary) = tank_frame();
+        let style = tank_style();
+        let layout = Layout::new(&style).unwrap();
+        let panel = |overlays: Vec<Overlay>| Panel {
+            frame: &frame,
+            is_boundary: &boundary,
+            style: style.clone(),
+            overlays,
+        };
+        // Three panels on two columns: two rows.
+        let path = dir.join("grid.png");
+        render_panels(
+            &path,
+            &[panel(Vec::new()), panel(Vec::new()), panel(Vec::new())],
+            2,
+        )
+        .unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(png_size(&bytes), (2 * layout.width, 2 * layout.height));
+        // An overlay changes the picture; one far off the bounds does not.
+        let plain = dir.join("plain.png");
+        render_panels(&plain, &[panel(Vec::new())], 1).unwrap();
+        let line = |points: Vec<[f64; 2]>| Overlay {
+            points,
+            line: true,
+            colour: [255, 0, 0],
+        };
+        let drawn = dir.join("drawn.png");
+        render_panels(
+            &drawn,
+            &[panel(vec![line(vec![[0.0, 0.6], [1.0, 0.6]])])],
+            1,
+        )
+        .unwrap();
+        let off = dir.join("off.png");
+        render_panels(&off, &[panel(vec![line(vec![[5.0, 5.0], [6.0, 5.0]])])], 1).unwrap();
+        let read = |p: &Path| std::fs::read(p).unwrap();
+        assert_ne!(read(&plain), read(&drawn));
+        assert_eq!(read(&plain), read(&off));
+        assert!(matches!(
+            render_panels(&dir.join("none.png"), &[], 2),
+            Err(OutputError::InvalidStyle {
+                reason: StyleDefect::NoPanels,
+                ..
+            })
+        ));
     }
 
     /// A dam-break-like frame: a jittered fluid block of `n_fluid` particles, 0.6 m × 0.3 m,

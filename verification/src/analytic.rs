@@ -1,6 +1,7 @@
 //! Analytic start-up solutions of the unidirectional viscous flows
 //! (`../shared/reference/analytic.md` §2): `u_t = ν u_yy + F`, fluid at rest at
-//! `t = 0`, velocity along x as a function of the wall-normal coordinate y.
+//! `t = 0`, velocity along x as a function of the wall-normal coordinate y; and
+//! Stoker's shallow-water dam break over a wet bed (analytic.md §1.2).
 //!
 //! Each series is summed until its terms fall below `1e-15` of the steady peak
 //! (the terms decay at least like `exp(−k² π² τ)` and, at `t = 0`, like `1/k²` or
@@ -129,9 +130,73 @@ impl Couette {
     }
 }
 
+/// Stoker's (1957) dam break over a wet bed in shallow water (analytic.md §1.2):
+/// still water `h0` upstream and `h1 > 0` downstream of a dam removed at once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stoker {
+    /// Upstream depth \[m\].
+    pub h0: f64,
+    /// Downstream depth \[m\], in `(0, h0)`.
+    pub h1: f64,
+    /// Gravity \[m/s²\].
+    pub g: f64,
+}
+
+impl Stoker {
+    /// Wave speed `c_m = √(g h_m)` of the uniform state behind the bore: the root
+    /// in `(√(g h1), √(g h0))` of
+    /// `(c² − g h1)² (c² + g h1) − 8 g h1 c² (c0 − c)² = 0`, by bisection.
+    pub fn c_m(&self) -> f64 {
+        let (g, h1) = (self.g, self.h1);
+        let c0 = (g * self.h0).sqrt();
+        let f = |c: f64| {
+            (c * c - g * h1).powi(2) * (c * c + g * h1) - 8.0 * g * h1 * c * c * (c0 - c).powi(2)
+        };
+        let (mut lo, mut hi) = ((g * h1).sqrt(), c0);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Depth of the uniform state behind the bore, `h_m = c_m²/g` \[m\].
+    pub fn plateau_depth(&self) -> f64 {
+        self.c_m().powi(2) / self.g
+    }
+
+    /// Bore speed `s = 2 c_m² (c0 − c_m) / (c_m² − g h1)` \[m/s\].
+    pub fn bore_speed(&self) -> f64 {
+        let c = self.c_m();
+        let c0 = (self.g * self.h0).sqrt();
+        2.0 * c * c * (c0 - c) / (c * c - self.g * self.h1)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stoker_matches_the_reference_table() {
+        // analytic.md §1.2: h0, h1, c_m, h_m, s.
+        let rows = [
+            (0.15, 0.018, 0.788564, 0.063388, 1.185673),
+            (0.15, 0.038, 0.903302, 0.083176, 1.140603),
+            (1.0, 0.1, 1.971414, 0.396175, 3.105134),
+            (0.005, 0.001, 0.157832, 0.002539, 0.209963),
+        ];
+        for (h0, h1, c_m, h_m, s) in rows {
+            let st = Stoker { h0, h1, g: 9.81 };
+            approx::assert_abs_diff_eq!(st.c_m(), c_m, epsilon = 1e-6);
+            approx::assert_abs_diff_eq!(st.plateau_depth(), h_m, epsilon = 1e-6);
+            approx::assert_abs_diff_eq!(st.bore_speed(), s, epsilon = 1e-6);
+        }
+    }
 
     // The check values of analytic.md (2000- or 5000-term sums, printed to 7 digits).
     #[test]

@@ -12,7 +12,7 @@
 use crate::order::{fit_order, OrderFit};
 use serde::Serialize;
 use sphlab::boundary::BoundaryModel;
-use sphlab::case::{Case, CaseError, DAM_BREAK_WET_BED};
+use sphlab::case::{Case, CaseError};
 use sphlab::kernel::Kernel;
 use sphlab::output::chart::{stacked_charts, Chart, Mark, Series};
 use sphlab::output::OutputError;
@@ -50,19 +50,14 @@ pub const STABLE_DEVIATION_PERCENT: f64 = 1.0;
 /// # Errors
 /// [`CaseError`] for an invalid preset or override.
 pub fn case(preset: &str, overrides: &[(&str, &str)]) -> Result<Case, CaseError> {
-    let mut all = vec![
-        ("geometry.tank_length".to_owned(), "1.0".to_owned()),
-        ("resolution.preset".to_owned(), format!("\"{preset}\"")),
-        ("time.end".to_owned(), TABLE_TIMES[5].to_string()),
-        ("output.vtk".to_owned(), "false".to_owned()),
-        ("output.png".to_owned(), "false".to_owned()),
-    ];
-    all.extend(
-        overrides
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string())),
-    );
-    Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &all)
+    crate::shipped_dam_break(
+        &[
+            ("geometry.tank_length", "1.0".to_owned()),
+            ("resolution.preset", format!("\"{preset}\"")),
+            ("time.end", TABLE_TIMES[5].to_string()),
+        ],
+        overrides,
+    )
 }
 
 /// The budget at one instant.

@@ -365,35 +365,18 @@ pub fn study(
         .collect();
     // Steps grow as n and particles as n², so the cost goes as counts².
     jobs.sort_by_key(|&(_, c)| std::cmp::Reverse(counts[c]));
-    let workers = match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    }
-    .min(jobs.len().max(1));
-    let results: Vec<std::sync::Mutex<Option<Result<FilmRun, RunError>>>> = (0..rows.len()
-        * counts.len())
-        .map(|_| std::sync::Mutex::new(None))
-        .collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&(r, c)) = jobs.get(k) else { break };
-                let (row, n) = (&rows[r], counts[c]);
-                let result = run(row, n, extra, 1);
-                report_progress(row, n, &result);
-                *results[r * counts.len() + c]
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(result);
-            });
-        }
+    let done = crate::jobs::side_by_side(&jobs, threads, |&(r, c)| {
+        let (row, n) = (&rows[r], counts[c]);
+        let result = run(row, n, extra, 1);
+        report_progress(row, n, &result);
+        (r * counts.len() + c, result)
     });
-    let mut runs = Vec::with_capacity(results.len());
-    for slot in results {
-        let result = slot
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let mut slots: Vec<Option<Result<FilmRun, RunError>>> = (0..jobs.len()).map(|_| None).collect();
+    for (k, result) in done {
+        slots[k] = Some(result);
+    }
+    let mut runs = Vec::with_capacity(slots.len());
+    for result in slots {
         runs.push(result.expect("every job ran")?);
     }
     let observed_order = rows

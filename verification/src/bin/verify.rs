@@ -2,7 +2,7 @@
 //! (`DIR/NAME.json`, `DIR/NAME.md`).
 
 use clap::{Parser, Subcommand};
-use sphlab_verification::{channel, energy, film, hydrostatic, perf, precision, report};
+use sphlab_verification::{channel, dam_break, energy, film, hydrostatic, perf, precision, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -59,6 +59,32 @@ enum Study {
         /// Output folder for energy.json, energy.md and energy.png.
         #[arg(long, default_value = "verification-output")]
         out: PathBuf,
+    },
+    /// The wet-bed dam break against the measured profiles of Janosi et al. (0.038 m
+    /// layer) and against Stoker's bore (the paper's 0.018 m layer), at the coarse,
+    /// medium and fine presets, with pictures (Figs. 13-18), trapped air, and the
+    /// effect of each modelling choice (about 30 min on 2 cores).
+    DamBreak {
+        /// Folder of measured profiles d38mm_t<time>s.csv [default: the project's
+        /// copy, verification/data/janosi_d38].
+        #[arg(long)]
+        experiment_dir: Option<PathBuf>,
+        /// Output folder for dam_break.json, dam_break.md, pictures and runs/.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+        /// Presets to run, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "coarse,medium,fine")]
+        presets: Vec<String>,
+        /// Preset of the choices table ("none" leaves it out).
+        #[arg(long, default_value = "medium")]
+        choices: String,
+        /// Worker threads (0 = all cores); each run takes one.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Extra case overrides KEY=VALUE applied to every run, e.g.
+        /// artificial_viscosity.alpha=1.0.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// f32 against f64: the hydrostatic tank and the coarse dam break (energy
     /// deviation, front position, pair interactions per second).
@@ -156,6 +182,22 @@ fn energy_study(full: bool, out: &std::path::Path) -> ExitCode {
     finish(out, "energy", &r, &energy::markdown(&r, plot))
 }
 
+fn dam_break_study(plan: &dam_break::Plan, out: &std::path::Path) -> ExitCode {
+    let r = match dam_break::study(plan, |line| eprintln!("verify: {line}")) {
+        Ok(r) => r,
+        Err(dam_break::DamBreakError::Run(e)) => return failed(&e),
+        Err(e) => return fail(&e, 2),
+    };
+    let pictures = match dam_break::write_outputs(&r, out) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("verify: warning: pictures and surfaces not written: {e}");
+            Vec::new()
+        }
+    };
+    finish(out, "dam_break", &r, &dam_break::markdown(&r, &pictures))
+}
+
 fn precision_study(out: &std::path::Path) -> ExitCode {
     match precision::study(0, progress) {
         Ok(r) => finish(out, "precision", &r, &precision::markdown(&r)),
@@ -174,6 +216,30 @@ fn main() -> ExitCode {
         Study::Channel { out, threads } => channel_study(&out, threads),
         Study::Energy { full, out } => energy_study(full, &out),
         Study::Precision { out } => precision_study(&out),
+        Study::DamBreak {
+            experiment_dir,
+            out,
+            presets,
+            choices,
+            threads,
+            set,
+        } => {
+            let extra: Result<Vec<_>, _> = set.iter().map(|s| sphlab::case::parse_set(s)).collect();
+            let extra = match extra {
+                Ok(e) => e,
+                Err(e) => return fail(&e, e.exit_code()),
+            };
+            let plan = dam_break::Plan {
+                presets,
+                choices_preset: (choices != "none").then_some(choices),
+                threads,
+                extra,
+                ..dam_break::Plan::full(
+                    experiment_dir.unwrap_or_else(dam_break::default_experiment_dir),
+                )
+            };
+            dam_break_study(&plan, &out)
+        }
         Study::Perf { out, end, quick } => perf_report(&out, end, quick),
         Study::Hydrostatic { out } => {
             let mut rows = Vec::new();
