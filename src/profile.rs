@@ -174,9 +174,14 @@ impl Profile {
     /// line repeats its first point at the end. ParaView reads it with "Table To
     /// Points".
     ///
+    /// The file's folder is created if missing.
+    ///
     /// # Errors
-    /// [`crate::output::OutputError`] when the file cannot be written.
+    /// [`crate::output::OutputError`] when the folder or file cannot be written.
     pub fn write_csv(&self, path: &std::path::Path) -> crate::output::Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(crate::output::io_error(dir))?;
+        }
         let mut csv = crate::output::CsvSeries::create(path, &["curve", "x_m", "y_m", "cavity"])?;
         for (k, curve) in self.curves.iter().enumerate() {
             let cavity = match curve.side {
@@ -241,10 +246,14 @@ impl ColourGrid {
                 ((y - region.lo[1]) / support).floor() as i64,
             )
         };
-        let mut bins: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-        for (i, s) in sources.iter().enumerate().filter(|(_, s)| in_plane(s)) {
+        // Each source with its kernel, set up once rather than at every node.
+        type Bin<'a, const D: usize, K> = Vec<(&'a Source<D>, KernelAt<f64, D, K>)>;
+        let mut bins: HashMap<(i64, i64), Bin<'_, D, K>> = HashMap::new();
+        for s in sources.iter().filter(in_plane) {
             if s.x[0].is_finite() && s.x[1].is_finite() {
-                bins.entry(bin_of(s.x[0], s.x[1])).or_default().push(i);
+                bins.entry(bin_of(s.x[0], s.x[1]))
+                    .or_default()
+                    .push((s, KernelAt::new(s.h)));
             }
         }
         let mut f = vec![-0.5; nx * ny];
@@ -262,13 +271,11 @@ impl ColourGrid {
                             let Some(list) = bins.get(&(bx + ox, by + oy)) else {
                                 continue;
                             };
-                            for &s in list {
-                                let s = &sources[s];
+                            for (s, w) in list {
                                 let r = (0..D)
                                     .map(|k| (node[k] - s.x[k]).powi(2))
                                     .sum::<f64>()
                                     .sqrt();
-                                let w: KernelAt<f64, D, K> = KernelAt::new(s.h);
                                 if r < w.support() {
                                     c += s.volume * w.w(r);
                                 }

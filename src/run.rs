@@ -732,12 +732,8 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             pictures.push(name);
         }
         if snapshot_due && write && case.output.surface {
-            let dir = out.join("surface");
-            std::fs::create_dir_all(&dir).map_err(|source| OutputError::Io {
-                path: dir.clone(),
-                source,
-            })?;
-            profile_of(solver, case).write_csv(&dir.join(surface_file_name(solver.time)))?;
+            let path = out.join("surface").join(surface_file_name(solver.time));
+            profile_of(solver, case).write_csv(&path)?;
         }
         Ok(())
     };

@@ -676,6 +676,9 @@ pub struct DamBreakReport {
     pub experiment_dir: PathBuf,
     /// Measured times found there \[s\].
     pub experiment_times: Vec<f64>,
+    /// The measured profiles, as read (for the pictures).
+    #[serde(skip)]
+    pub measured: Vec<Measured>,
     /// Presets run.
     pub presets: Vec<String>,
     /// Overrides applied to every run (`--set`).
@@ -849,6 +852,7 @@ pub fn study(plan: &Plan, progress: impl Fn(&str) + Sync) -> Result<DamBreakRepo
     let mut report = DamBreakReport {
         experiment_dir: plan.experiment_dir.clone(),
         experiment_times: measured.iter().map(|m| m.time).collect(),
+        measured: Vec::new(),
         presets: plan.presets.clone(),
         overrides: plan.extra.clone(),
         choices_preset: plan.choices_preset.clone(),
@@ -870,6 +874,7 @@ pub fn study(plan: &Plan, progress: impl Fn(&str) + Sync) -> Result<DamBreakRepo
         report.cavity.push(cavity(obs));
     }
     report.runs = observations;
+    report.measured = measured;
     report.wall_seconds = started.elapsed().as_secs_f64();
     Ok(report)
 }
@@ -886,16 +891,12 @@ fn cost_of(case: &Case) -> f64 {
 /// pictures' file names.
 ///
 /// # Errors
-/// [`DamBreakError`] when a file cannot be written or the data cannot be read.
+/// [`DamBreakError`] when a file cannot be written.
 pub fn write_outputs(report: &DamBreakReport, out: &Path) -> Result<Vec<String>, DamBreakError> {
-    let measured = read_experiment(&report.experiment_dir)?;
+    let measured = &report.measured;
     let mut pictures = Vec::new();
     for obs in &report.runs {
         let dir = out.join("runs").join(obs.name()).join("surface");
-        std::fs::create_dir_all(&dir).map_err(|source| OutputError::Io {
-            path: dir.clone(),
-            source,
-        })?;
         for p in &obs.profiles {
             p.write_csv(&dir.join(surface_file_name(p.time)))?;
         }
