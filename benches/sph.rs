@@ -1,6 +1,8 @@
 //! sphlab benchmarks: one criterion binary, five groups.
 //!
-//! - `neighbours`: `Neighbours::rebuild` (cell grid by counting sort + CSR lists).
+//! - `neighbours`: `Neighbours::rebuild` (cell grid by counting sort + CSR lists), and
+//!   the same with every 16th particle's h doubled (`<precision>-<D>d-enlarged`), as
+//!   the surface treatment enlarges surface particles.
 //! - `density`: pass A, `physics::continuity_and_strain` (dρ/dt and the strain rate).
 //! - `forces`: pass B, `physics::momentum` (dv/dt).
 //! - `step`: one full `Solver::step` (rebuild, both passes, Δt, update, EOS, checks).
@@ -151,6 +153,28 @@ fn neighbours_case<T: Real, const D: usize>(
     group.bench_function(id::<T, D>(n), |b| {
         b.iter(|| {
             par.install(|| grid.rebuild(black_box(&p.x), &p.h, p.n_fluid, support, &s.periodic))
+                .expect("neighbour grid");
+            black_box(&grid.chunks);
+        });
+    });
+    // The same lattice with every 16th particle's h doubled, as the surface
+    // treatment enlarges surface particles: the grid stays sized for the base h.
+    let h: Vec<T> = (0..p.len())
+        .map(|i| {
+            if i % 16 == 0 {
+                p.h[i] * T::lit(2.0)
+            } else {
+                p.h[i]
+            }
+        })
+        .collect();
+    par.install(|| grid.rebuild(&p.x, &h, p.n_fluid, support, &s.periodic))
+        .expect("neighbour grid");
+    group.throughput(Throughput::Elements(grid.pair_count() as u64));
+    let enlarged = BenchmarkId::new(format!("{}-{D}d-enlarged", T::NAME), n.pow(D as u32));
+    group.bench_function(enlarged, |b| {
+        b.iter(|| {
+            par.install(|| grid.rebuild(black_box(&p.x), &h, p.n_fluid, support, &s.periodic))
                 .expect("neighbour grid");
             black_box(&grid.chunks);
         });

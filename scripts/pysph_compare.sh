@@ -58,22 +58,27 @@ export OMP_NUM_THREADS=$threads
 echo "== sphlab wet-bed dam break, fine preset, 1 m tank, $threads threads, to t = $end s"
 cargo build --release --quiet --bin sphlab
 target_dir=$(cargo metadata --format-version 1 --no-deps | "$python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')
-"$target_dir/release/sphlab" run cases/dam_break_wet_bed.toml --out "$out/sphlab" --quiet \
-  --threads "$threads" --set resolution.preset=fine --set geometry.tank_length=1.0 \
-  --set time.end="$end" --set output.vtk=false --set output.png=false
+common=(--quiet --threads "$threads" --set resolution.preset=fine --set geometry.tank_length=1.0
+  --set time.end="$end" --set output.vtk=false --set output.png=false --set output.surface=false)
+# The shipped physics: tensor viscosity and the free-surface treatment, which PySPH's
+# WCSPH scheme does not do.
+"$target_dir/release/sphlab" run cases/dam_break_wet_bed.toml --out "$out/sphlab" "${common[@]}"
+# The work PySPH's scheme does: artificial viscosity only, no surface treatment.
+"$target_dir/release/sphlab" run cases/dam_break_wet_bed.toml --out "$out/sphlab-equal" "${common[@]}" \
+  --set viscosity=none --set surface.detect=false
 
 echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
-"$python" - "$out/pysph.json" "$out/sphlab/summary.json" <<'PY'
+"$python" - "$out/pysph.json" "$out/sphlab/summary.json" "$out/sphlab-equal/summary.json" <<'PY'
 import json, sys
 pysph = json.load(open(sys.argv[1]))
-ours = json.load(open(sys.argv[2]))
-ours_n = ours["fluid_particles"] + ours["boundary_particles"]
 print(f"PySPH 1.0b2: {pysph['fluid_particles']} fluid + {pysph['boundary_particles']} boundary, "
       f"{pysph['steps']} steps in {pysph['seconds']:.2f} s: "
       f"{pysph['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s")
-print(f"sphlab:      {ours['fluid_particles']} fluid + {ours['boundary_particles']} boundary, "
-      f"{ours['steps']} steps in {ours['solver_seconds']:.2f} s: "
-      f"{ours['particle_steps_per_second'] / 1e6:.3f} M particle-steps/s")
-ratio = ours["particle_steps_per_second"] / pysph["particle_steps_per_s"]
-print(f"sphlab / PySPH = {ratio:.2f}")
+for label, path in [("shipped physics", sys.argv[2]), ("PySPH's work", sys.argv[3])]:
+    ours = json.load(open(path))
+    print(f"sphlab ({label}): {ours['fluid_particles']} fluid + {ours['boundary_particles']} boundary, "
+          f"{ours['steps']} steps in {ours['solver_seconds']:.2f} s, "
+          f"{ours['neighbours_per_particle']:.1f} neighbours per particle: "
+          f"{ours['particle_steps_per_second'] / 1e6:.3f} M particle-steps/s, "
+          f"sphlab / PySPH = {ours['particle_steps_per_second'] / pysph['particle_steps_per_s']:.2f}")
 PY

@@ -1,8 +1,12 @@
 //! Neighbour search: a cell grid rebuilt every step by counting sort, and per-particle
 //! neighbour lists stored in fixed chunks (offsets + indices, CSR).
 //!
-//! Cells are at least one support radius wide (`SUPPORT · h_max`), so the neighbours
-//! of a particle lie in the `3^D` cells around its own. Particles `i` and `j` are
+//! Cells are one support radius of the smallest particles wide (`SUPPORT · h_min`, or
+//! a third of the largest reach when smoothing lengths differ more than threefold),
+//! and the stencil spans as many cells as the largest reach needs: the `3^D` cells
+//! around a particle's own when every `h` is equal, `5^D` with the surface
+//! treatment's doubled `h`, less the cells too far from the home cell for the
+//! particles in them (each cell's largest `h` is kept). Particles `i` and `j` are
 //! neighbours when `|x_ij| ≤ SUPPORT · h_ij`, `h_ij = (h_i + h_j)/2` (the source
 //! paper's `|r_ij| ≤ h_i + h_j` for a support of `2h`). Boundary particles list only
 //! fluid neighbours: no pass needs boundary–boundary pairs.
@@ -110,6 +114,15 @@ pub struct ChunkNeighbours {
     pub start: Vec<u32>,
     /// Neighbour indices.
     pub list: Vec<u32>,
+    // Scratch for the build, kept to reuse its allocation.
+    runs: CandidateRuns,
+}
+
+/// The candidate runs of `sorted` for the particles of one cell.
+#[derive(Clone, Debug, Default)]
+struct CandidateRuns {
+    home: Option<usize>,
+    runs: Vec<(u32, u32)>,
 }
 
 impl ChunkNeighbours {
@@ -132,7 +145,13 @@ pub struct Neighbours<T: Real, const D: usize> {
     // Every particle has the same smoothing length (the usual case): the reach of
     // every pair is one constant.
     uniform_h: Option<T>,
+    // The largest smoothing length, overall and in each cell (the latter only when
+    // they differ), for pruning the stencil.
+    h_max: T,
+    cell_hmax: Vec<T>,
     cell_of: Vec<u32>,
+    // How many cells each way the stencil spans along each axis.
+    reach_cells: Vec<usize>,
     dims: Vec<usize>,
     origin: Vec<T>,
     width: Vec<T>,
@@ -159,7 +178,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             + (self.cell_start.capacity() + self.sorted.capacity() + self.cell_of.capacity())
                 * size_of::<u32>()
             + self.sorted_x.capacity() * size_of::<Vector<T, D>>()
-            + self.sorted_h.capacity() * size_of::<T>()
+            + (self.sorted_h.capacity() + self.cell_hmax.capacity()) * size_of::<T>()
+            + self.reach_cells.capacity() * size_of::<usize>()
     }
 
     /// Rebuilds the grid and the lists for positions `x`, smoothing lengths `h`,
@@ -181,8 +201,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let h_max = h.iter().fold(T::zero(), |a, &b| a.max(b));
         let h_min = h.iter().fold(h_max, |a, &b| a.min(b));
         self.uniform_h = (h_min == h_max).then_some(h_max);
-        let cell = support * h_max;
-        self.layout(x, cell, periodic)?;
+        self.h_max = h_max;
+        // Cells sized for the smallest particles (at most three of them per reach of
+        // the largest), so that a few enlarged particles do not coarsen the grid.
+        let cell = (support * h_min).max(support * h_max / T::lit(3.0));
+        self.layout(x, cell, support * h_max, periodic)?;
         self.sort_into_cells(x, h);
 
         let n_chunks = n.div_ceil(CHUNK);
@@ -194,19 +217,34 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             out.list.clear();
             out.start.push(0);
             let end = ((c + 1) * CHUNK).min(n);
+            let mut runs = std::mem::take(&mut out.runs);
+            runs.home = None;
             for i in c * CHUNK..end {
-                grid.gather(i, x, h, n_fluid, support, periodic, &mut out.list);
+                grid.gather(
+                    i,
+                    x,
+                    h,
+                    n_fluid,
+                    support,
+                    periodic,
+                    &mut runs,
+                    &mut out.list,
+                );
                 out.start.push(out.list.len() as u32);
             }
+            out.runs = runs;
         });
         self.chunks = chunks;
         Ok(())
     }
 
+    /// Sizes the grid: cells of width `cell` (or a little more, on a periodic axis)
+    /// and a stencil that covers `reach`, the longest reach of any pair.
     fn layout(
         &mut self,
         x: &[Vector<T, D>],
         cell: T,
+        reach: T,
         periodic: &Periodicity<T, D>,
     ) -> Result<(), GridError> {
         if let Some(i) = x
@@ -246,26 +284,37 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         self.dims.clear();
         self.origin.clear();
         self.width.clear();
+        self.reach_cells.clear();
+        let cells_per_reach = |width: T| ((reach / width).to_f64().ceil() as usize).max(1);
         let mut total: f64 = 1.0;
         for k in 0..D {
             if let Some((plo, phi)) = periodic.axes[k] {
                 let length = phi - plo;
-                let n_cells = (length / cell).floor().to_f64() as usize;
+                let mut n_cells = (length / cell).floor().to_f64() as usize;
+                let mut width = length / T::count(n_cells.max(1));
+                // The stencil must not wrap onto itself: with too few small cells,
+                // fall back to cells one reach wide.
+                if n_cells < 2 * cells_per_reach(width) + 1 {
+                    n_cells = (length / reach).floor().to_f64() as usize;
+                    width = length / T::count(n_cells.max(1));
+                }
                 if n_cells < 3 {
                     return Err(GridError::PeriodTooShort {
                         axis: k,
                         length: length.to_f64(),
-                        support: cell.to_f64(),
+                        support: reach.to_f64(),
                     });
                 }
                 self.dims.push(n_cells);
                 self.origin.push(plo);
-                self.width.push(length / T::count(n_cells));
+                self.width.push(width);
+                self.reach_cells.push(cells_per_reach(width));
             } else {
                 let n_cells = ((hi[k] - lo[k]) / cell).floor().to_f64() + 1.0;
                 self.dims.push(n_cells as usize);
                 self.origin.push(lo[k]);
                 self.width.push(cell);
+                self.reach_cells.push(cells_per_reach(cell));
             }
             total *= self.dims[k] as f64;
         }
@@ -280,7 +329,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     fn cell_coords(&self, x: &Vector<T, D>) -> [usize; D] {
         let mut c = [0usize; D];
         for k in 0..D {
-            let f = ((x[k] - self.origin[k]) / self.width[k]).floor().to_f64();
+            // Truncation is the floor here: negative values are clamped to 0 anyway.
+            let f = ((x[k] - self.origin[k]) / self.width[k]).to_f64();
             c[k] = (f.max(0.0) as usize).min(self.dims[k] - 1);
         }
         c
@@ -334,17 +384,127 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         self.sorted_x
             .extend(self.sorted.iter().map(|&i| x[i as usize]));
         self.sorted_h.clear();
+        self.cell_hmax.clear();
         if self.uniform_h.is_none() {
             self.sorted_h
                 .extend(self.sorted.iter().map(|&i| h[i as usize]));
+            let (starts, hs) = (&self.cell_start, &self.sorted_h);
+            self.cell_hmax.extend(starts.windows(2).map(|w| {
+                hs[w[0] as usize..w[1] as usize]
+                    .iter()
+                    .fold(T::zero(), |a, &b| a.max(b))
+            }));
         }
     }
 
-    /// Appends the neighbours of particle `i` to `out`.
+    /// The runs of `sorted` that hold the candidates for particles in the cell at
+    /// `home` (grid coordinates), written to `runs`.
     ///
-    /// Cells are numbered with axis 0 fastest, so on an open axis 0 the three cells
-    /// of a stencil row are one contiguous run of `sorted`: the loop walks
-    /// `3^(D−1)` runs instead of `3^D` cells.
+    /// The stencil spans `reach_cells[k]` cells each way along axis `k` (1 when every
+    /// particle has the same smoothing length). With enlarged particles a cell is left
+    /// out when the gap between its box and the home cell's is at least the reach of
+    /// the largest particles of the two: the cells stay sized for the base `h`, and
+    /// only cells near an enlarged particle widen the stencil. Cells are numbered with
+    /// axis 0 fastest, so on an open axis 0 the kept cells of a stencil row are one
+    /// contiguous run.
+    fn candidate_runs(
+        &self,
+        home: &[usize; D],
+        support: T,
+        periodic: &Periodicity<T, D>,
+        runs: &mut Vec<(u32, u32)>,
+    ) {
+        runs.clear();
+        let half_support = support * T::lit(0.5);
+        let home_linear = self.linear(home);
+        let reach_to = |cell: usize| match self.uniform_h {
+            Some(h) => half_support * (h + h),
+            None => half_support * (self.cell_hmax[home_linear] + self.cell_hmax[cell]),
+        };
+        // The gap between the home cell's box and that of the cell `o` steps away
+        // along axis `k`; a particle's cell holds `floor((x − origin)/width)`, so the
+        // distance from any of its points to that box exceeds it.
+        let gap = |k: usize, o: i64| {
+            T::count(o.unsigned_abs().saturating_sub(1) as usize) * self.width[k]
+        };
+        let widest = match self.uniform_h {
+            Some(h) => half_support * (h + h),
+            None => half_support * (self.cell_hmax[home_linear] + self.h_max),
+        };
+        let wrap_x = periodic.axes[0].is_some();
+        let n0 = self.dims[0] as i64;
+        let r0 = self.reach_cells[0] as i64;
+        let mut offset = [0i64; D];
+        for (o, &r) in offset.iter_mut().zip(&self.reach_cells).skip(1) {
+            *o = -(r as i64);
+        }
+        // Rows: the offsets along axes 1.., the last fastest, each standing for the
+        // line of cells along axis 0 through it.
+        loop {
+            let mut c = [0usize; D];
+            let mut in_grid = true;
+            let mut across = T::zero();
+            for k in 1..D {
+                let n_k = self.dims[k] as i64;
+                let mut ck = home[k] as i64 + offset[k];
+                if periodic.axes[k].is_some() {
+                    ck = ck.rem_euclid(n_k);
+                } else if ck < 0 || ck >= n_k {
+                    in_grid = false;
+                    break;
+                }
+                c[k] = ck as usize;
+                let g = gap(k, offset[k]);
+                across += g * g;
+            }
+            if in_grid && across < widest * widest {
+                let cx = home[0] as i64;
+                let mut row: Option<(usize, usize)> = None;
+                for o in -r0..=r0 {
+                    let c0 = cx + o;
+                    c[0] = if wrap_x {
+                        c0.rem_euclid(n0) as usize
+                    } else if c0 < 0 || c0 >= n0 {
+                        continue;
+                    } else {
+                        c0 as usize
+                    };
+                    let cell = self.linear(&c);
+                    let g = gap(0, o);
+                    let reach = reach_to(cell);
+                    if across + g * g >= reach * reach {
+                        continue;
+                    }
+                    if wrap_x {
+                        runs.push((self.cell_start[cell], self.cell_start[cell + 1]));
+                    } else {
+                        row = Some(row.map_or((cell, cell), |(first, _)| (first, cell)));
+                    }
+                }
+                if let Some((first, last)) = row {
+                    runs.push((self.cell_start[first], self.cell_start[last + 1]));
+                }
+            }
+            // Next row.
+            let mut k = D - 1;
+            loop {
+                if k == 0 {
+                    return;
+                }
+                let r = self.reach_cells[k] as i64;
+                if offset[k] < r {
+                    offset[k] += 1;
+                    break;
+                }
+                offset[k] = -r;
+                k -= 1;
+            }
+        }
+    }
+
+    /// Appends the neighbours of particle `i` to `out`, reading the candidates of its
+    /// cell from `runs` (recomputed when `i` lies in another cell than the last
+    /// particle's: consecutive particles mostly share a cell once sorted).
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     fn gather(
@@ -355,30 +515,41 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         n_fluid: usize,
         support: T,
         periodic: &Periodicity<T, D>,
+        runs: &mut CandidateRuns,
         out: &mut Vec<u32>,
     ) {
-        let home = self.cell_coords(&x[i]);
-        let i_is_boundary = i >= n_fluid;
         let x_i = x[i];
+        let home = self.cell_of[i] as usize;
+        if runs.home != Some(home) {
+            let coords = self.cell_coords(&x_i);
+            self.candidate_runs(&coords, support, periodic, &mut runs.runs);
+            runs.home = Some(home);
+        }
+        let i_is_boundary = i >= n_fluid;
         let half_support = support * T::lit(0.5);
         let h_i = h[i];
         // `half_support · (h_i + h_j)` with h_j = h_i: the same bits as per pair.
         let uniform_reach = self.uniform_h.map(|h| half_support * (h + h));
-        let wrap_x = periodic.axes[0].is_some();
-        let n0 = self.dims[0] as i64;
         let i = i as u32;
         let n_fluid = n_fluid as u32;
         let open = !periodic.any();
-        let mut visit = |first_cell: usize, last_cell: usize| {
-            let run = self.cell_start[first_cell] as usize..self.cell_start[last_cell + 1] as usize;
+        for &(first, last) in &runs.runs {
+            let run = first as usize..last as usize;
             let (ids, xs) = (&self.sorted[run.clone()], &self.sorted_x[run.clone()]);
             let wanted = |j: u32| (j != i) & !(i_is_boundary & (j >= n_fluid));
             match uniform_reach {
-                // The common case gets its own loop: plain differences, one reach.
+                // The common cases get their own loops: plain differences.
                 Some(reach) if open => {
                     let reach2 = reach * reach;
                     keep_near(ids, xs, out, |k, x_j| {
                         ((x_i - x_j).norm_squared() <= reach2) & wanted(ids[k])
+                    });
+                }
+                None if open => {
+                    let hs = &self.sorted_h[run];
+                    keep_near(ids, xs, out, |k, x_j| {
+                        let reach = half_support * (h_i + hs[k]);
+                        ((x_i - x_j).norm_squared() <= reach * reach) & wanted(ids[k])
                     });
                 }
                 _ => {
@@ -392,40 +563,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                         (r2 <= reach * reach) & wanted(ids[k])
                     });
                 }
-            }
-        };
-        // Rows: the stencil offsets with no step along axis 0, each standing for the
-        // line of three cells along axis 0 through it.
-        for offset in sphlab_dimensions::stencil::<D>().filter(|o| o[0] == 0) {
-            let mut c = [0usize; D];
-            let mut inside = true;
-            for k in 1..D {
-                let n_k = self.dims[k] as i64;
-                let mut ck = home[k] as i64 + offset[k];
-                if periodic.axes[k].is_some() {
-                    ck = ck.rem_euclid(n_k);
-                } else if ck < 0 || ck >= n_k {
-                    inside = false;
-                    break;
-                }
-                c[k] = ck as usize;
-            }
-            if !inside {
-                continue;
-            }
-            let cx = home[0] as i64;
-            if wrap_x {
-                for dx in -1..=1 {
-                    c[0] = (cx + dx).rem_euclid(n0) as usize;
-                    let cell = self.linear(&c);
-                    visit(cell, cell);
-                }
-            } else {
-                c[0] = (cx - 1).max(0) as usize;
-                let first = self.linear(&c);
-                c[0] = (cx + 1).min(n0 - 1) as usize;
-                let last = self.linear(&c);
-                visit(first, last);
             }
         }
     }
@@ -487,5 +624,91 @@ fn scattered<T: Real, const D: usize>(x: &[Vector<T, D>]) -> GridError {
     GridError::Scattered {
         particle,
         position: x[particle].iter().map(|c| c.to_f64()).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random positions in a box (a fixed linear congruential sequence), with every
+    /// `enlarged`-th fluid particle's smoothing length multiplied by `factor`.
+    fn scattered_particles<const D: usize>(
+        n: usize,
+        side: f64,
+        h0: f64,
+        factor: f64,
+        enlarged: usize,
+    ) -> (Vec<Vector<f64, D>>, Vec<f64>) {
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let x = (0..n)
+            .map(|_| Vector::<f64, D>::from_fn(|_, _| side * next()))
+            .collect();
+        let h = (0..n)
+            .map(|i| if i % enlarged == 0 { factor * h0 } else { h0 })
+            .collect();
+        (x, h)
+    }
+
+    /// The grid's lists, as sorted sets, against the all-pairs definition.
+    fn matches_all_pairs<const D: usize>(factor: f64, periodic_axes: &[usize]) {
+        // About 20 neighbours each at the base smoothing length 1.3 dx.
+        let (n, side, support) = (if D == 2 { 1500 } else { 4000 }, 1.0, 2.0);
+        let h0 = 1.3 * side / (n as f64).powf(1.0 / D as f64);
+        let n_fluid = n * 4 / 5;
+        let (x, h) = scattered_particles::<D>(n, side, h0, factor, 7);
+        let mut periodic = Periodicity::<f64, D>::default();
+        for &k in periodic_axes {
+            periodic.axes[k] = Some((0.0, side));
+        }
+        let mut grid = Neighbours::<f64, D>::default();
+        grid.rebuild(&x, &h, n_fluid, support, &periodic).unwrap();
+        let mut listed = 0;
+        for i in 0..n {
+            let chunk = &grid.chunks[i / CHUNK];
+            let mut got: Vec<u32> = chunk.of(i % CHUNK).to_vec();
+            got.sort_unstable();
+            let want: Vec<u32> = (0..n)
+                .filter(|&j| j != i && !(i >= n_fluid && j >= n_fluid))
+                .filter(|&j| {
+                    let reach = support * 0.5 * (h[i] + h[j]);
+                    periodic.separation(&x[i], &x[j]).norm_squared() <= reach * reach
+                })
+                .map(|j| j as u32)
+                .collect();
+            assert_eq!(got, want, "particle {i}");
+            listed += got.len();
+        }
+        assert!(listed > 10 * n, "too few pairs to test anything: {listed}");
+    }
+
+    #[test]
+    fn lists_match_all_pairs_with_uniform_h() {
+        matches_all_pairs::<2>(1.0, &[]);
+        matches_all_pairs::<3>(1.0, &[]);
+    }
+
+    #[test]
+    fn lists_match_all_pairs_with_enlarged_particles() {
+        matches_all_pairs::<2>(2.0, &[]);
+        matches_all_pairs::<2>(1.7, &[]);
+        matches_all_pairs::<3>(2.0, &[]);
+        // Far more than the three cells per reach the grid allows for.
+        matches_all_pairs::<2>(4.0, &[]);
+    }
+
+    #[test]
+    fn lists_match_all_pairs_on_periodic_axes() {
+        matches_all_pairs::<2>(1.0, &[0]);
+        matches_all_pairs::<2>(2.0, &[0]);
+        matches_all_pairs::<2>(2.0, &[1]);
+        matches_all_pairs::<2>(2.0, &[0, 1]);
+        matches_all_pairs::<3>(2.0, &[0, 2]);
     }
 }

@@ -118,7 +118,7 @@ struct Pair<T: Real, const D: usize> {
 }
 
 /// `x_ij` (minimum image), `r`, `h_ij = (h_i + h_j)/2` and `∇_i W_ij` for particle `i`
-/// at `x_i` with smoothing length `h_i` (and its kernel `kernel_i`) and its neighbour
+/// at `x_i` with smoothing length `h_i` (and its kernels `kernels`) and its neighbour
 /// `j`; `None` for coincident particles, which exert no force (the kernel gradient
 /// vanishes at r = 0).
 #[inline(always)]
@@ -126,7 +126,7 @@ fn pair<T: Real, const D: usize, K: Kernel>(
     f: &Fields<'_, T, D>,
     x_i: &Vector<T, D>,
     h_i: T,
-    kernel_i: &KernelAt<T, D, K>,
+    kernels: &mut PairKernels<T, D, K>,
     j: usize,
 ) -> Option<Pair<T, D>> {
     let x_ij = f.periodic.separation(x_i, &f.x[j]);
@@ -137,14 +137,7 @@ fn pair<T: Real, const D: usize, K: Kernel>(
     if r <= h_ij * T::lit(1e-9) {
         return None;
     }
-    // Equal smoothing lengths (the usual case) give h_ij = h_i exactly, so i's kernel,
-    // built once per particle, stands in for the per-pair one (a division and a
-    // power saved per pair, the same bits).
-    let dw = if h_j == h_i {
-        kernel_i.dw_dr(r)
-    } else {
-        K::at::<T, D>(h_ij).dw_dr(r)
-    };
+    let dw = kernels.at(h_i, h_j, h_ij).dw_dr(r);
     let grad = x_ij * (dw / r);
     Some(Pair {
         x_ij,
@@ -153,6 +146,41 @@ fn pair<T: Real, const D: usize, K: Kernel>(
         h_ij,
         grad,
     })
+}
+
+/// The kernels of particle `i`'s pairs. Equal smoothing lengths (the usual case) give
+/// `h_ij = h_i` exactly, so i's kernel, built once per particle, stands in for the
+/// per-pair one; for another `h_j` the kernel of the latest such `h_j` is kept, since
+/// smoothing lengths take few values (`h0` and the enlarged surface `k h0`). Either
+/// saves a division and a power per pair, with the same bits.
+struct PairKernels<T: Real, const D: usize, K> {
+    own: KernelAt<T, D, K>,
+    other_h: T,
+    other: KernelAt<T, D, K>,
+}
+
+impl<T: Real, const D: usize, K: Kernel> PairKernels<T, D, K> {
+    fn new(h_i: T) -> Self {
+        let own = K::at::<T, D>(h_i);
+        Self {
+            own,
+            other_h: h_i,
+            other: own,
+        }
+    }
+
+    /// The kernel at `h_ij = (h_i + h_j)/2`, given as well.
+    #[inline(always)]
+    fn at(&mut self, h_i: T, h_j: T, h_ij: T) -> &KernelAt<T, D, K> {
+        if h_j == h_i {
+            return &self.own;
+        }
+        if h_j != self.other_h {
+            self.other_h = h_j;
+            self.other = K::at::<T, D>(h_ij);
+        }
+        &self.other
+    }
 }
 
 /// The distance from a fluid particle to the walls of its boundary neighbours,
@@ -262,14 +290,14 @@ where
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
-    let kernel_i = K::at::<T, D>(h_i);
+    let mut kernels = PairKernels::<T, D, K>::new(h_i);
     let fluid_i = i < f.n_fluid;
     let mut wall_distance = WallDistance::new();
     let mut drho = T::zero();
     let mut grad_v = Tensor::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
-        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j) else {
+        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j) else {
             continue;
         };
         let v_ij = v_i - f.v[j];
@@ -387,10 +415,62 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
             for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
-                    let (a, heat) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    let (a, heat, _) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
                     (a, heat.du, heat.walls)
                 } else {
                     (Vector::zeros(), T::zero(), WallPower::default())
+                };
+            }
+        });
+}
+
+/// Passes A and B fused, for viscosity operators that need no strain rate
+/// (`V::NEEDS_STRAIN` false): one sweep over the lists gives `dρ/dt` for every
+/// particle and, for every fluid particle, what [`momentum_and_heating`] gives. The
+/// pair geometry is evaluated once instead of twice; every output has the same bits
+/// as the two passes give.
+///
+/// # Panics
+/// When `V` needs the strain rate: pass B would read strain rates pass A has not
+/// written yet.
+pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    lists: &[ChunkNeighbours],
+    drho: &mut [T],
+    dv: &mut [Vector<T, D>],
+    du: &mut [T],
+    wall_power: &mut [WallPower<T>],
+) where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    assert!(
+        !V::NEEDS_STRAIN,
+        "the fused pass cannot compute strain rates"
+    );
+    drho.par_chunks_mut(CHUNK)
+        .zip(dv.par_chunks_mut(CHUNK))
+        .zip(du.par_chunks_mut(CHUNK))
+        .zip(wall_power.par_chunks_mut(CHUNK))
+        .zip(lists.par_iter())
+        .enumerate()
+        .for_each(|(c, ((((drho, dv), du), power), list))| {
+            let outputs = drho
+                .iter_mut()
+                .zip(dv.iter_mut())
+                .zip(du.iter_mut())
+                .zip(power.iter_mut());
+            for (k, (((drho_i, dv_i), du_i), power_i)) in outputs.enumerate() {
+                let i = c * CHUNK + k;
+                (*drho_i, *dv_i, *du_i, *power_i) = if i < f.n_fluid {
+                    let (a, heat, d) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    (d, a, heat.du, heat.walls)
+                } else {
+                    let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    (d, Vector::zeros(), T::zero(), WallPower::default())
                 };
             }
         });
@@ -451,7 +531,7 @@ fn pass_b_particle<T, const D: usize, K, B, V>(
     phys: &Physics<T, D>,
     i: usize,
     neighbours: &[u32],
-) -> (Vector<T, D>, Heating<T>)
+) -> (Vector<T, D>, Heating<T>, T)
 where
     T: Real,
     K: Kernel,
@@ -463,7 +543,7 @@ where
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
-    let kernel_i = K::at::<T, D>(h_i);
+    let mut kernels = PairKernels::<T, D, K>::new(h_i);
     let rho_i = f.rho[i];
     let c_i = f.c[i];
     let p_i = f.pressure_term[i];
@@ -476,6 +556,9 @@ where
     let mut wall_distance = WallDistance::new();
     let mut acc = Vector::<T, D>::zeros();
     let mut heat = Heating::default();
+    // The density rate of the same pairs, as pass A sums it (the same bits): the
+    // fused pass uses it, the others drop it.
+    let mut drho = T::zero();
     for &j in neighbours {
         let j = j as usize;
         let Some(Pair {
@@ -484,12 +567,14 @@ where
             r,
             h_ij,
             grad,
-        }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j)
+        }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j)
         else {
             continue;
         };
         let rho_j = f.rho[j];
         let v_ij = v_i - f.v[j];
+        let m_j = f.m[j];
+        drho += m_j * v_ij.dot(&grad);
         let vr = v_ij.dot(&x_ij);
         // Evaluated for every pair and selected, not branched on: approaching and
         // receding neighbours alternate unpredictably.
@@ -502,7 +587,6 @@ where
         } else {
             T::zero()
         };
-        let m_j = f.m[j];
         let a_pressure = grad * (m_j * (p_i + f.pressure_term[j] + pi_ij));
         acc -= a_pressure;
         let mut a_diss = -a_pressure;
@@ -547,7 +631,7 @@ where
         };
         heat.add(&a_diss, &a_wall, &v_ij, &f.v[j], boundary_j);
     }
-    (acc + phys.body_force, heat)
+    (acc + phys.body_force, heat, drho)
 }
 
 /// Renormalised strain rates of boundary particles (Morris walls, tensor viscosity).
@@ -603,12 +687,12 @@ where
 {
     let x_i = f.x[i];
     let h_i = f.h[i];
-    let kernel_i = K::at::<T, D>(h_i);
+    let mut kernels = PairKernels::<T, D, K>::new(h_i);
     let mut grad_v = Tensor::<T, D>::zeros();
     let mut moment = Tensor::<T, D>::zeros();
     for &j in neighbours {
         let j = j as usize;
-        let Some(Pair { x_ij, grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j) else {
+        let Some(Pair { x_ij, grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j) else {
             continue;
         };
         let volume = f.m[j] / f.rho[j];
@@ -709,7 +793,7 @@ fn laplacian_row<T, const D: usize, K, B>(
 {
     let x_i = f.x[i];
     let h_i = f.h[i];
-    let kernel_i = K::at::<T, D>(h_i);
+    let mut kernels = PairKernels::<T, D, K>::new(h_i);
     let rho_i = f.rho[i];
     let zero_stress = Tensor::<T, D>::zeros();
     let mut wall_distance = WallDistance::new();
@@ -721,7 +805,7 @@ fn laplacian_row<T, const D: usize, K, B>(
             h_ij,
             grad,
             ..
-        }) = pair::<T, D, K>(f, &x_i, h_i, &kernel_i, j)
+        }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j)
         else {
             *c_ij = T::zero();
             continue;

@@ -632,6 +632,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 physics::particle_terms(&p.m, &p.rho, &p.p, pressure_term, volume);
             });
         }
+        if !V::NEEDS_STRAIN {
+            self.momentum_rates::<V>(true);
+            return;
+        }
         let mut drho = std::mem::take(&mut self.particles.drho);
         let mut strain = std::mem::take(&mut self.particles.strain);
         let mut stress = std::mem::take(&mut self.stress);
@@ -661,21 +665,49 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.drho = drho;
         self.particles.strain = strain;
         self.stress = stress;
+        self.momentum_rates::<V>(false);
+    }
+
+    /// Pass B ([`physics::momentum_and_heating`]) or, `with_continuity`, passes A and
+    /// B in one sweep ([`physics::continuity_momentum_and_heating`], the same bits;
+    /// only for an operator that needs no strain rate).
+    fn momentum_rates<V: crate::viscosity::ViscosityOperator>(&mut self, with_continuity: bool) {
+        let mut drho = if with_continuity {
+            std::mem::take(&mut self.particles.drho)
+        } else {
+            Vec::new()
+        };
         let mut dv = std::mem::take(&mut self.particles.dv);
         let mut du = std::mem::take(&mut self.particles.du);
         let mut power = std::mem::take(&mut self.wall_power);
         power.resize(dv.len(), WallPower::default());
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
-            physics::momentum_and_heating::<T, D, K, B, V>(
-                &self.fields(),
-                &self.physics,
-                lists,
-                &mut dv,
-                &mut du,
-                &mut power,
-            );
+            let f = self.fields();
+            if with_continuity {
+                physics::continuity_momentum_and_heating::<T, D, K, B, V>(
+                    &f,
+                    &self.physics,
+                    lists,
+                    &mut drho,
+                    &mut dv,
+                    &mut du,
+                    &mut power,
+                );
+            } else {
+                physics::momentum_and_heating::<T, D, K, B, V>(
+                    &f,
+                    &self.physics,
+                    lists,
+                    &mut dv,
+                    &mut du,
+                    &mut power,
+                );
+            }
         });
+        if with_continuity {
+            self.particles.drho = drho;
+        }
         self.particles.dv = dv;
         self.particles.du = du;
         self.accounts.rate = wall_rates(&power, &self.particles.m, self.particles.n_fluid);

@@ -302,8 +302,15 @@ fn disc_cover<T: Real>(dx: T, dy: T, r_i: T, r_j: T) -> Cover<T> {
 #[inline(always)]
 fn sector_bits<T: Real>(start: T, end: T) -> u64 {
     let sixteen = T::lit(16.0);
-    let lo = (start * sixteen).ceil().to_f64().clamp(0.0, 64.0) as u32;
-    let hi = (end * sixteen).floor().to_f64().clamp(0.0, 64.0) as u32;
+    // Floor and ceiling of values clamped to [0, 64] by truncation, which compiles
+    // to a conversion instead of a libm call on the baseline x86-64 target.
+    let floor = |v: f64| v.clamp(0.0, 64.0) as u32;
+    let ceil = |v: f64| {
+        let t = floor(v);
+        t + u32::from(f64::from(t) < v.min(64.0))
+    };
+    let lo = ceil((start * sixteen).to_f64());
+    let hi = floor((end * sixteen).to_f64());
     if hi <= lo {
         return 0;
     }

@@ -11,7 +11,10 @@
 //!   interactions per second (neighbour-list entries evaluated, counted per particle
 //!   as DualSPHysics does), neighbours per particle, the time per phase
 //!   ([`sphlab::solver::PhaseTimes`] plus the frame output) and the solver's heap per
-//!   particle ([`sphlab::solver::Solver::heap_bytes`]).
+//!   particle ([`sphlab::solver::Solver::heap_bytes`]). Each row is run twice
+//!   ([`Work`]): with the shipped physics, and with the work the peers' weakly
+//!   compressible dam breaks do (artificial viscosity only, no free-surface
+//!   treatment), which is what their quoted throughputs measure.
 //! - **Scaling** ([`lattice_row`]): periodic jittered lattices (the benchmarks'
 //!   scene: Taylor–Green velocity, no walls, tensor viscosity, cubic spline,
 //!   h = 1.3 dx) of 10⁴, 10⁵ and 10⁶ particles in 2-D and about 10⁵ and 10⁶ in 3-D,
@@ -47,11 +50,41 @@ pub struct PhaseSeconds {
     pub output: f64,
 }
 
+/// Which physics a dam-break row runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Work {
+    /// The shipped case: tensor viscosity, free-surface detection every step with
+    /// `h* = 2h` and `p = 0`.
+    Shipped,
+    /// The peers' work: the same case with `viscosity = "none"` (artificial
+    /// viscosity only) and `surface.detect = false`.
+    Wcsph,
+}
+
+impl Work {
+    /// The name in the report.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Shipped => "shipped",
+            Self::Wcsph => "wcsph",
+        }
+    }
+
+    fn overrides(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Self::Shipped => &[],
+            Self::Wcsph => &[("viscosity", "none"), ("surface.detect", "false")],
+        }
+    }
+}
+
 /// One dam-break run.
 #[derive(Clone, Debug, Serialize)]
 pub struct PerfRow {
     /// "coarse", "medium" or "fine".
     pub preset: String,
+    /// "shipped" or "wcsph" ([`Work`]).
+    pub work: String,
     /// "f32" or "f64".
     pub precision: String,
     /// Worker threads.
@@ -136,6 +169,8 @@ pub struct PerfOptions {
     pub presets: Vec<String>,
     /// Thread counts to run.
     pub threads: Vec<usize>,
+    /// The physics to run each dam break with.
+    pub works: Vec<Work>,
     /// Lattice sites per axis, 2-D.
     pub sites_2d: Vec<usize>,
     /// Lattice sites per axis, 3-D.
@@ -152,6 +187,7 @@ impl PerfOptions {
             end_time: 0.1,
             presets: ["coarse", "medium", "fine"].map(String::from).to_vec(),
             threads: vec![1, 2],
+            works: vec![Work::Shipped, Work::Wcsph],
             sites_2d: vec![100, 316, 1000],
             sites_3d: vec![46, 100],
             scratch: scratch.into(),
@@ -172,8 +208,8 @@ impl PerfOptions {
     }
 }
 
-/// Runs the dam break at `preset` in `precision` on `threads` threads to `end_time`,
-/// writing its frames under `scratch`.
+/// Runs the dam break at `preset` in `precision` on `threads` threads to `end_time`
+/// with the physics of `work`, writing its frames under `scratch`.
 ///
 /// # Errors
 /// [`RunError`] when the case cannot be built, the run diverges or a frame cannot be
@@ -182,19 +218,27 @@ pub fn dam_break_row(
     preset: &str,
     precision: &str,
     threads: usize,
+    work: Work,
     end_time: f64,
     scratch: &Path,
 ) -> Result<PerfRow, RunError> {
-    let overrides = [
+    let mut overrides: Vec<(String, String)> = [
         ("resolution.preset", preset.to_string()),
         ("precision", precision.to_string()),
         ("time.end", end_time.to_string()),
     ]
-    .map(|(k, v)| (k.to_string(), v));
+    .map(|(k, v)| (k.to_string(), v))
+    .to_vec();
+    overrides.extend(
+        work.overrides()
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string())),
+    );
     let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)?;
-    let dir = scratch.join(format!("{preset}-{precision}-{threads}"));
+    let dir = scratch.join(format!("{preset}-{precision}-{threads}-{}", work.name()));
     let mut row = dispatch(&case, DamBreak { threads, dir: &dir })?;
     row.preset = preset.into();
+    row.work = work.name().into();
     // The frames were only written to time the output phase.
     let _ = std::fs::remove_dir_all(&dir);
     Ok(row)
@@ -260,6 +304,7 @@ fn summarise<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let seconds = solver_seconds.max(1e-9);
     PerfRow {
         preset: String::new(),
+        work: String::new(),
         precision: T::NAME.into(),
         threads: s.threads(),
         fluid_particles: s.particles.n_fluid,
@@ -363,17 +408,23 @@ pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
         .ok()
         .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
     let mut rows = Vec::new();
-    for preset in &opts.presets {
-        for precision in ["f64", "f32"] {
-            for &threads in &opts.threads {
-                eprintln!("verify: perf dam break {preset} {precision} {threads} thread(s) ...");
-                rows.push(dam_break_row(
-                    preset,
-                    precision,
-                    threads,
-                    opts.end_time,
-                    &opts.scratch,
-                )?);
+    for &work in &opts.works {
+        for preset in &opts.presets {
+            for precision in ["f64", "f32"] {
+                for &threads in &opts.threads {
+                    eprintln!(
+                        "verify: perf dam break {} {preset} {precision} {threads} thread(s) ...",
+                        work.name()
+                    );
+                    rows.push(dam_break_row(
+                        preset,
+                        precision,
+                        threads,
+                        work,
+                        opts.end_time,
+                        &opts.scratch,
+                    )?);
+                }
             }
         }
     }
@@ -423,22 +474,26 @@ pub fn markdown(r: &PerfReport) -> String {
     md += &format!(
         "Default wet-bed dam break to t = {} s (VTK frame every 0.02 s), {} cores, load \
          average before the runs: {}. Particle-steps/s = (fluid + boundary) · steps / \
-         solver seconds; interactions = neighbour-list entries evaluated.\n\n",
+         solver seconds; interactions = neighbour-list entries evaluated. Work \
+         \"shipped\" is the case as shipped (tensor viscosity, free-surface treatment \
+         every step); \"wcsph\" is the peers' work (artificial viscosity only, no \
+         surface treatment).\n\n",
         r.end_time,
         r.available_cores,
         r.load_before.as_deref().unwrap_or("unknown"),
     );
-    md += "| preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";
+    md += "| work | preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";
     for (name, _) in PEERS {
         md += &format!(" × {name} |");
     }
-    md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|---|";
+    md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|";
     md += &"---|".repeat(PEERS.len());
     md += "\n";
     for row in &r.rows {
         let p = &row.phase_seconds;
         md += &format!(
-            "| {} | {} | {} | {} + {} | {} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
+            "| {} | {} | {} | {} | {} + {} | {} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
+            row.work,
             row.preset,
             row.precision,
             row.threads,
@@ -467,21 +522,26 @@ pub fn markdown(r: &PerfReport) -> String {
             .find(|row| pick(row))
             .map(|row| row.particle_steps_per_s)
     };
-    md += "\n| preset | f32 / f64 (2 threads) | 2 / 1 threads (f64) |\n|---|---|---|\n";
-    for preset in ["coarse", "medium", "fine"] {
-        let get = |precision: &str, threads: usize| {
-            ratio(&|row: &PerfRow| {
-                row.preset == preset && row.precision == precision && row.threads == threads
-            })
-        };
-        if let (Some(f32_2), Some(f64_2), Some(f64_1)) =
-            (get("f32", 2), get("f64", 2), get("f64", 1))
-        {
-            md += &format!(
-                "| {preset} | {:.2} | {:.2} |\n",
-                f32_2 / f64_2,
-                f64_2 / f64_1
-            );
+    md += "\n| work | preset | f32 / f64 (2 threads) | 2 / 1 threads (f64) |\n|---|---|---|---|\n";
+    for work in [Work::Shipped, Work::Wcsph].map(Work::name) {
+        for preset in ["coarse", "medium", "fine"] {
+            let get = |precision: &str, threads: usize| {
+                ratio(&|row: &PerfRow| {
+                    row.work == work
+                        && row.preset == preset
+                        && row.precision == precision
+                        && row.threads == threads
+                })
+            };
+            if let (Some(f32_2), Some(f64_2), Some(f64_1)) =
+                (get("f32", 2), get("f64", 2), get("f64", 1))
+            {
+                md += &format!(
+                    "| {work} | {preset} | {:.2} | {:.2} |\n",
+                    f32_2 / f64_2,
+                    f64_2 / f64_1
+                );
+            }
         }
     }
     md += "\n## Cost per step against particle count\n\nPeriodic jittered lattices \
