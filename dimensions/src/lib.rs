@@ -1,8 +1,8 @@
 //! Everything in sphlab that depends on the spatial dimension `D`.
 //!
 //! The solver is generic over `const D: usize`; the facts that change with `D`
-//! (vector aliases, kernel normalisation constants, cell-grid stencils, unit-ball
-//! measures) live here so that the numerics elsewhere read the same in 2-D and 3-D.
+//! (vector aliases, kernel normalisation constants, unit-ball measures) live here so
+//! that the numerics elsewhere read the same in 2-D and 3-D.
 //! Every function is guarded by a compile-time assertion, so asking for `D = 4`
 //! fails to build with a sentence rather than at run time.
 
@@ -70,30 +70,6 @@ pub const fn unit_ball_measure<const D: usize>() -> f64 {
     }
 }
 
-/// Number of cells in the neighbour stencil of a cell grid whose cells are at least
-/// one support radius wide: `3^D`.
-pub const fn stencil_len<const D: usize>() -> usize {
-    assert_supported::<D>();
-    match D {
-        2 => 9,
-        _ => 27,
-    }
-}
-
-/// The offsets `{-1, 0, 1}^D` of the cells around (and including) a cell, in a fixed
-/// lexicographic order so that neighbour sums are reproducible.
-pub fn stencil<const D: usize>() -> impl Iterator<Item = [i64; D]> {
-    assert_supported::<D>();
-    (0..stencil_len::<D>()).map(|mut k| {
-        let mut offset = [0i64; D];
-        for o in offset.iter_mut().rev() {
-            *o = (k % 3) as i64 - 1;
-            k /= 3;
-        }
-        offset
-    })
-}
-
 /// Lattice spacing that gives a square (2-D) or cubic (3-D) lattice cell of the
 /// given particle volume: `V^(1/D)`.
 pub fn spacing_of_volume<const D: usize>(volume: f64) -> f64 {
@@ -110,19 +86,6 @@ pub fn volume_of_spacing<const D: usize>(dx: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn stencil_covers_neighbourhood_once() {
-        let all2: Vec<_> = stencil::<2>().collect();
-        assert_eq!(all2.len(), 9);
-        assert_eq!(all2[4], [0, 0]);
-        let all3: Vec<_> = stencil::<3>().collect();
-        assert_eq!(all3.len(), 27);
-        let mut sorted = all3.clone();
-        sorted.sort();
-        sorted.dedup();
-        assert_eq!(sorted.len(), 27);
-    }
 
     #[test]
     fn unit_ball() {
