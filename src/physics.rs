@@ -381,7 +381,7 @@ pub fn momentum<T, const D: usize, K, B, V>(
             for (k, dv_i) in dv.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
                 *dv_i = if i < f.n_fluid {
-                    pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k)).0
+                    pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.of(k)).0
                 } else {
                     Vector::zeros()
                 };
@@ -415,7 +415,8 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
             for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
-                    let (a, heat, _) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    let (a, heat, _) =
+                        pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.of(k));
                     (a, heat.du, heat.walls)
                 } else {
                     (Vector::zeros(), T::zero(), WallPower::default())
@@ -466,7 +467,8 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
             for (k, (((drho_i, dv_i), du_i), power_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 (*drho_i, *dv_i, *du_i, *power_i) = if i < f.n_fluid {
-                    let (a, heat, d) = pass_b_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    let (a, heat, d) =
+                        pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.of(k));
                     (d, a, heat.du, heat.walls)
                 } else {
                     let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
@@ -526,7 +528,7 @@ impl<T: Real> Heating<T> {
 }
 
 #[inline(never)]
-fn pass_b_particle<T, const D: usize, K, B, V>(
+fn pass_b_particle<T, const D: usize, K, B, V, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
@@ -556,8 +558,8 @@ where
     let mut wall_distance = WallDistance::new();
     let mut acc = Vector::<T, D>::zeros();
     let mut heat = Heating::default();
-    // The density rate of the same pairs, as pass A sums it (the same bits): the
-    // fused pass uses it, the others drop it.
+    // With `CONTINUITY` (the fused pass), the density rate of the same pairs, as pass
+    // A sums it (the same bits); zero otherwise.
     let mut drho = T::zero();
     for &j in neighbours {
         let j = j as usize;
@@ -574,7 +576,9 @@ where
         let rho_j = f.rho[j];
         let v_ij = v_i - f.v[j];
         let m_j = f.m[j];
-        drho += m_j * v_ij.dot(&grad);
+        if CONTINUITY {
+            drho += m_j * v_ij.dot(&grad);
+        }
         let vr = v_ij.dot(&x_ij);
         // Evaluated for every pair and selected, not branched on: approaching and
         // receding neighbours alternate unpredictably.
