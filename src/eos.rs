@@ -58,7 +58,15 @@ impl<T: Real> Tait<T> {
     #[inline(always)]
     pub fn pressure_and_sound_speed(&self, rho: T, b: T) -> (T, T) {
         let ratio = rho / self.rho0;
-        let pow_m1 = ratio.powf(self.gamma - T::one());
+        let exponent = self.gamma - T::one();
+        // An integer exponent (γ = 7: ratio⁶) by multiplication, a tenth of `powf`'s
+        // cost; within a few ulp of it.
+        let pow_m1 =
+            if exponent == exponent.round() && exponent >= T::zero() && exponent <= T::lit(16.0) {
+                ratio.powu(exponent.to_f64() as u32)
+            } else {
+                ratio.powf(exponent)
+            };
         let pressure = b * (pow_m1 * ratio - T::one());
         let c2 = self.gamma * b / self.rho0 * pow_m1;
         (pressure, c2.max(T::zero()).sqrt())

@@ -1,5 +1,11 @@
-//! Neighbour search: a cell grid rebuilt every step by counting sort, and per-particle
-//! neighbour lists stored in fixed chunks (offsets + indices, CSR).
+//! Neighbour search: a cell grid built by counting sort, and per-particle neighbour
+//! lists stored in fixed chunks (offsets + indices, CSR).
+//!
+//! The solver keeps Verlet lists ([`Neighbours::update`]): the grid is built with
+//! every reach widened by a skin, and the candidates it lists are kept until some
+//! particle may have crossed the skin (its displacement plus the growth of its reach
+//! exceeds half of it); every step the lists are the kept candidates still within
+//! reach. They hold the same pairs as a fresh build, in the order of the last build.
 //!
 //! Cells are one support radius of the smallest particles wide (`SUPPORT · h_min`, or
 //! a third of the largest reach when smoothing lengths differ more than threefold),
@@ -157,6 +163,15 @@ pub struct Neighbours<T: Real, const D: usize> {
     width: Vec<T>,
     /// Per-chunk neighbour lists.
     pub chunks: Vec<ChunkNeighbours>,
+    // Verlet lists: the candidates within `reach + skin` at the latest build, and the
+    // positions and smoothing lengths they were built for.
+    candidates: Vec<ChunkNeighbours>,
+    built_x: Vec<Vector<T, D>>,
+    built_h: Vec<T>,
+    built_n_fluid: usize,
+    skin: T,
+    /// Builds of the grid so far (by [`Self::rebuild`] or [`Self::update`]).
+    pub builds: u64,
 }
 
 impl<T: Real, const D: usize> Neighbours<T, D> {
@@ -197,6 +212,157 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         support: T,
         periodic: &Periodicity<T, D>,
     ) -> Result<(), GridError> {
+        let mut chunks = std::mem::take(&mut self.chunks);
+        let built = self.build(x, h, n_fluid, support, T::zero(), periodic, &mut chunks);
+        self.chunks = chunks;
+        // Lists without a skin are current only for these positions.
+        self.built_x.clear();
+        built
+    }
+
+    /// Brings the lists up to date for `x` and `h`, the same lists as
+    /// [`Self::rebuild`] gives (every pair with `|x_ij| ≤ support · h_ij`), through
+    /// Verlet lists: the grid is built with every reach widened by a skin of
+    /// `skin_factor` times the smallest support radius, and kept while no pair can
+    /// have come from beyond the skin into the support (each particle's displacement
+    /// since the build, plus the growth of its reach, at most half the skin). Between
+    /// builds the lists are the kept candidates still within reach, in the order of
+    /// the build. Returns whether the grid was built.
+    ///
+    /// A skin factor of 0, or a periodic axis too short for the widened reach, builds
+    /// the grid every call, as [`Self::rebuild`] does.
+    ///
+    /// # Errors
+    /// As [`Self::rebuild`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        skin_factor: T,
+        periodic: &Periodicity<T, D>,
+    ) -> Result<bool, GridError> {
+        if skin_factor <= T::zero() {
+            return self
+                .rebuild(x, h, n_fluid, support, periodic)
+                .map(|()| true);
+        }
+        let current = self.is_current(x, h, n_fluid, support, periodic);
+        if !current {
+            let h_min = h
+                .iter()
+                .fold(T::max_value().unwrap_or(T::lit(1e30)), |a, &b| a.min(b));
+            let skin = skin_factor * support * h_min;
+            let mut candidates = std::mem::take(&mut self.candidates);
+            let built = self.build(x, h, n_fluid, support, skin, periodic, &mut candidates);
+            self.candidates = candidates;
+            match built {
+                Ok(()) => {}
+                Err(GridError::PeriodTooShort { .. }) => {
+                    return self
+                        .rebuild(x, h, n_fluid, support, periodic)
+                        .map(|()| true);
+                }
+                Err(e) => {
+                    self.built_x.clear();
+                    return Err(e);
+                }
+            }
+            self.skin = skin;
+            self.built_n_fluid = n_fluid;
+            self.built_x.clear();
+            self.built_x.extend_from_slice(x);
+            self.built_h.clear();
+            self.built_h.extend_from_slice(h);
+        }
+        self.keep_within_reach(x, h, support, periodic);
+        Ok(!current)
+    }
+
+    /// Forgets the Verlet lists, so the next [`Self::update`] builds the grid: for
+    /// when the particles have been renumbered.
+    pub fn invalidate(&mut self) {
+        self.built_x.clear();
+    }
+
+    /// Whether the Verlet lists of the latest [`Self::update`] still hold every pair
+    /// within reach for `x` and `h`: each particle's slack (its displacement since the
+    /// build, minimum image, plus half a support times the growth of its `h`) is at
+    /// most half the skin, less a 5 % margin for rounding.
+    pub fn is_current(
+        &self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        periodic: &Periodicity<T, D>,
+    ) -> bool {
+        if self.built_x.len() != x.len() || self.built_n_fluid != n_fluid || x.is_empty() {
+            return false;
+        }
+        let half_support = support * T::lit(0.5);
+        let limit = self.skin * T::lit(0.5 * 0.95);
+        let (built_x, built_h) = (&self.built_x, &self.built_h);
+        // A NaN slack fails the comparison, so a non-finite position forces a build
+        // (which reports it).
+        x.par_chunks(CHUNK)
+            .zip(h.par_chunks(CHUNK))
+            .zip(built_x.par_chunks(CHUNK).zip(built_h.par_chunks(CHUNK)))
+            .all(|((xs, hs), (bxs, bhs))| {
+                xs.iter()
+                    .zip(hs)
+                    .zip(bxs.iter().zip(bhs))
+                    .all(|((xi, &hi), (bxi, &bhi))| {
+                        let moved = periodic.separation(xi, bxi).norm();
+                        let grown = half_support * (hi - bhi).max(T::zero());
+                        moved + grown <= limit
+                    })
+            })
+    }
+
+    /// The lists from the candidates: each kept candidate within reach for `x`, `h`.
+    fn keep_within_reach(
+        &mut self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        support: T,
+        periodic: &Periodicity<T, D>,
+    ) {
+        let half_support = support * T::lit(0.5);
+        let n = x.len();
+        let (x, h) = (&x[..n], &h[..n]);
+        self.chunks
+            .resize_with(self.candidates.len(), ChunkNeighbours::default);
+        self.chunks
+            .par_iter_mut()
+            .zip(self.candidates.par_iter())
+            .enumerate()
+            .for_each(|(c, (out, cand))| {
+                if periodic.any() {
+                    keep_candidates(c, out, cand, x, h, half_support, |a, b| {
+                        periodic.separation(a, b)
+                    });
+                } else {
+                    keep_candidates(c, out, cand, x, h, half_support, |a, b| a - b);
+                }
+            });
+    }
+
+    /// Builds the grid and writes into `lists` every pair within
+    /// `support · h_ij + skin`.
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        &mut self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        skin: T,
+        periodic: &Periodicity<T, D>,
+        lists: &mut Vec<ChunkNeighbours>,
+    ) -> Result<(), GridError> {
         let n = x.len();
         let h_max = h.iter().fold(T::zero(), |a, &b| a.max(b));
         let h_min = h.iter().fold(h_max, |a, &b| a.min(b));
@@ -204,15 +370,15 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         self.h_max = h_max;
         // Cells sized for the smallest particles (at most three of them per reach of
         // the largest), so that a few enlarged particles do not coarsen the grid.
-        let cell = (support * h_min).max(support * h_max / T::lit(3.0));
-        self.layout(x, cell, support * h_max, periodic)?;
+        let cell = (support * h_min + skin).max((support * h_max + skin) / T::lit(3.0));
+        self.layout(x, cell, support * h_max + skin, periodic)?;
         self.sort_into_cells(x, h);
+        self.builds += 1;
 
         let n_chunks = n.div_ceil(CHUNK);
-        self.chunks.resize_with(n_chunks, ChunkNeighbours::default);
-        let mut chunks = std::mem::take(&mut self.chunks);
+        lists.resize_with(n_chunks, ChunkNeighbours::default);
         let grid = &*self;
-        chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+        lists.par_iter_mut().enumerate().for_each(|(c, out)| {
             out.start.clear();
             out.list.clear();
             out.start.push(0);
@@ -226,6 +392,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                     h,
                     n_fluid,
                     support,
+                    skin,
                     periodic,
                     &mut runs,
                     &mut out.list,
@@ -234,7 +401,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             }
             out.runs = runs;
         });
-        self.chunks = chunks;
         Ok(())
     }
 
@@ -411,6 +577,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         &self,
         home: &[usize; D],
         support: T,
+        skin: T,
         periodic: &Periodicity<T, D>,
         runs: &mut Vec<(u32, u32)>,
     ) {
@@ -418,8 +585,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let half_support = support * T::lit(0.5);
         let home_linear = self.linear(home);
         let reach_to = |cell: usize| match self.uniform_h {
-            Some(h) => half_support * (h + h),
-            None => half_support * (self.cell_hmax[home_linear] + self.cell_hmax[cell]),
+            Some(h) => half_support * (h + h) + skin,
+            None => half_support * (self.cell_hmax[home_linear] + self.cell_hmax[cell]) + skin,
         };
         // The gap between the home cell's box and that of the cell `o` steps away
         // along axis `k`; a particle's cell holds `floor((x − origin)/width)`, so the
@@ -428,8 +595,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             T::count(o.unsigned_abs().saturating_sub(1) as usize) * self.width[k]
         };
         let widest = match self.uniform_h {
-            Some(h) => half_support * (h + h),
-            None => half_support * (self.cell_hmax[home_linear] + self.h_max),
+            Some(h) => half_support * (h + h) + skin,
+            None => half_support * (self.cell_hmax[home_linear] + self.h_max) + skin,
         };
         let wrap_x = periodic.axes[0].is_some();
         let n0 = self.dims[0] as i64;
@@ -514,6 +681,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         h: &[T],
         n_fluid: usize,
         support: T,
+        skin: T,
         periodic: &Periodicity<T, D>,
         runs: &mut CandidateRuns,
         out: &mut Vec<u32>,
@@ -522,14 +690,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let home = self.cell_of[i] as usize;
         if runs.home != Some(home) {
             let coords = self.cell_coords(&x_i);
-            self.candidate_runs(&coords, support, periodic, &mut runs.runs);
+            self.candidate_runs(&coords, support, skin, periodic, &mut runs.runs);
             runs.home = Some(home);
         }
         let i_is_boundary = i >= n_fluid;
         let half_support = support * T::lit(0.5);
         let h_i = h[i];
         // `half_support · (h_i + h_j)` with h_j = h_i: the same bits as per pair.
-        let uniform_reach = self.uniform_h.map(|h| half_support * (h + h));
+        let uniform_reach = self.uniform_h.map(|h| half_support * (h + h) + skin);
         let i = i as u32;
         let n_fluid = n_fluid as u32;
         let open = !periodic.any();
@@ -548,7 +716,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 None if open => {
                     let hs = &self.sorted_h[run];
                     keep_near(ids, xs, out, |k, x_j| {
-                        let reach = half_support * (h_i + hs[k]);
+                        let reach = half_support * (h_i + hs[k]) + skin;
                         ((x_i - x_j).norm_squared() <= reach * reach) & wanted(ids[k])
                     });
                 }
@@ -557,7 +725,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                     keep_near(ids, xs, out, |k, x_j| {
                         let reach = match uniform_reach {
                             Some(reach) => reach,
-                            None => half_support * (h_i + hs[k]),
+                            None => half_support * (h_i + hs[k]) + skin,
                         };
                         let r2 = periodic.separation(&x_i, x_j).norm_squared();
                         (r2 <= reach * reach) & wanted(ids[k])
@@ -608,6 +776,41 @@ fn keep_near<T: Real, const D: usize>(
         kept += usize::from(keep(k, x_j));
     }
     out.truncate(base + kept);
+}
+
+/// The candidates of chunk `c` (`cand`) within reach for `x`, `h`, into `out`, in
+/// their order; `separation` gives `x_i − x_j` (minimum image on periodic axes).
+#[inline(always)]
+fn keep_candidates<T: Real, const D: usize>(
+    c: usize,
+    out: &mut ChunkNeighbours,
+    cand: &ChunkNeighbours,
+    x: &[Vector<T, D>],
+    h: &[T],
+    half_support: T,
+    separation: impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
+) {
+    out.start.clear();
+    out.start.push(0);
+    // Every candidate is written and the cursor advanced only for a kept one (see
+    // `keep_near`); one resize per chunk instead of one per particle.
+    out.list.clear();
+    out.list.resize(cand.list.len(), 0);
+    let slots = &mut out.list[..];
+    let mut kept = 0;
+    for (k, w) in cand.start.windows(2).enumerate() {
+        let i = c * CHUNK + k;
+        let (x_i, h_i) = (x[i], h[i]);
+        for &j in &cand.list[w[0] as usize..w[1] as usize] {
+            // `half_support · (h_i + h_j)`: the bits the build compares with.
+            let reach = half_support * (h_i + h[j as usize]);
+            let r2 = separation(&x_i, &x[j as usize]).norm_squared();
+            slots[kept] = j;
+            kept += usize::from(r2 <= reach * reach);
+        }
+        out.start.push(kept as u32);
+    }
+    out.list.truncate(kept);
 }
 
 fn scattered<T: Real, const D: usize>(x: &[Vector<T, D>]) -> GridError {
@@ -710,5 +913,89 @@ mod tests {
         matches_all_pairs::<2>(2.0, &[1]);
         matches_all_pairs::<2>(2.0, &[0, 1]);
         matches_all_pairs::<3>(2.0, &[0, 2]);
+    }
+
+    /// Verlet lists kept over many small moves (and a growth of some particles'
+    /// `h`) give, at every step, the lists a fresh build gives, as sets.
+    fn kept_lists_match_fresh_lists<const D: usize>(factor: f64, periodic_axes: &[usize]) {
+        let (n, side, support) = (if D == 2 { 1200 } else { 3000 }, 1.0, 2.0);
+        let h0 = 1.3 * side / (n as f64).powf(1.0 / D as f64);
+        let n_fluid = n * 4 / 5;
+        let (mut x, mut h) = scattered_particles::<D>(n, side, h0, factor, 7);
+        let mut periodic = Periodicity::<f64, D>::default();
+        for &k in periodic_axes {
+            periodic.axes[k] = Some((0.0, side));
+        }
+        let mut kept = Neighbours::<f64, D>::default();
+        let mut fresh = Neighbours::<f64, D>::default();
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut builds, mut reuses) = (0, 0);
+        for step in 0..40 {
+            if step > 0 {
+                // A small, uneven move of every fluid particle, wrapped.
+                for xi in x.iter_mut().take(n_fluid) {
+                    for k in 0..D {
+                        xi[k] += 0.03 * support * h0 * next();
+                    }
+                    periodic.wrap(xi);
+                }
+            }
+            if step == 17 {
+                // Some particles grow (the surface treatment's h*).
+                for hi in h.iter_mut().step_by(11) {
+                    *hi = 1.5 * h0;
+                }
+            }
+            let built = kept
+                .update(&x, &h, n_fluid, support, 0.1, &periodic)
+                .unwrap();
+            if built {
+                builds += 1;
+            } else {
+                reuses += 1;
+            }
+            fresh.rebuild(&x, &h, n_fluid, support, &periodic).unwrap();
+            for i in 0..n {
+                let sorted = |grid: &Neighbours<f64, D>| {
+                    let mut l = grid.chunks[i / CHUNK].of(i % CHUNK).to_vec();
+                    l.sort_unstable();
+                    l
+                };
+                assert_eq!(sorted(&kept), sorted(&fresh), "step {step}, particle {i}");
+            }
+        }
+        // Both ways through `update` were taken.
+        println!("{builds} builds, {reuses} reuses");
+        assert!(
+            builds >= 5 && reuses >= 10,
+            "{builds} builds, {reuses} reuses"
+        );
+    }
+
+    #[test]
+    fn verlet_lists_match_fresh_lists() {
+        kept_lists_match_fresh_lists::<2>(1.0, &[]);
+        kept_lists_match_fresh_lists::<2>(2.0, &[0]);
+        kept_lists_match_fresh_lists::<3>(1.0, &[0, 1]);
+    }
+
+    #[test]
+    fn invalidated_lists_are_built_again() {
+        let (x, h) = scattered_particles::<2>(500, 1.0, 0.05, 1.0, 7);
+        let periodic = Periodicity::default();
+        let mut grid = Neighbours::<f64, 2>::default();
+        assert!(grid.update(&x, &h, 400, 2.0, 0.1, &periodic).unwrap());
+        assert!(!grid.update(&x, &h, 400, 2.0, 0.1, &periodic).unwrap());
+        grid.invalidate();
+        assert!(grid.update(&x, &h, 400, 2.0, 0.1, &periodic).unwrap());
+        // No skin: a build every call.
+        assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
+        assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
     }
 }

@@ -108,6 +108,28 @@ pub struct Fields<'a, T: Real, const D: usize> {
     pub periodic: &'a Periodicity<T, D>,
 }
 
+impl<T: Real, const D: usize> Fields<'_, T, D> {
+    /// The same view with every per-particle slice cut to the particle count, so
+    /// that one bounds check on a neighbour index covers every field a pair loop
+    /// reads (the lengths are then one value the compiler can see).
+    #[inline(always)]
+    fn resliced(&self) -> Self {
+        let n = self.x.len();
+        Self {
+            x: &self.x[..n],
+            v: &self.v[..n],
+            rho: &self.rho[..n],
+            p: &self.p[..n],
+            c: &self.c[..n],
+            h: &self.h[..n],
+            m: &self.m[..n],
+            pressure_term: &self.pressure_term[..n],
+            volume: &self.volume[..n],
+            ..*self
+        }
+    }
+}
+
 /// The geometry of one (i, j) pair, shared by every pass.
 struct Pair<T: Real, const D: usize> {
     x_ij: Vector<T, D>,
@@ -527,6 +549,128 @@ impl<T: Real> Heating<T> {
     }
 }
 
+/// Pairs per batch of the inviscid fluid–fluid path of pass B.
+const LANES: usize = 4;
+
+/// Fluid neighbours of particle `i` with `i`'s own smoothing length, batched
+/// [`LANES`] at a time: each batch's data is loaded into per-lane values and the pair
+/// terms (square root and divisions included) run as vector instructions. Unused
+/// lanes hold `i` itself, a coincident pair, which adds exact zeros.
+struct FluidLanes<T, const D: usize> {
+    len: usize,
+    j: [usize; LANES],
+    // Per-lane sums: density rate, acceleration, heating.
+    drho: [T; LANES],
+    acc: [[T; LANES]; D],
+    du: [T; LANES],
+}
+
+/// What every pair of particle `i` shares in [`FluidLanes`].
+struct LaneConstants<T, const D: usize> {
+    i: usize,
+    x: Vector<T, D>,
+    v: Vector<T, D>,
+    h: T,
+    rho: T,
+    c: T,
+    pressure_term: T,
+    coincident: T,
+    softening: T,
+    alpha: T,
+    beta: T,
+}
+
+impl<T: Real, const D: usize> FluidLanes<T, D> {
+    fn new() -> Self {
+        let zero = [T::zero(); LANES];
+        Self {
+            len: 0,
+            j: [0; LANES],
+            drho: zero,
+            acc: [zero; D],
+            du: zero,
+        }
+    }
+
+    /// Adds the batch's pair terms to the lane sums and empties it.
+    #[inline(always)]
+    fn flush<K: Kernel>(
+        &mut self,
+        f: &Fields<'_, T, D>,
+        kernel: &KernelAt<T, D, K>,
+        k: &LaneConstants<T, D>,
+    ) {
+        let half = T::lit(0.5);
+        for l in self.len..LANES {
+            self.j[l] = k.i;
+        }
+        // Loaded straight from the fields into lane values (not stored one by one and
+        // read back as vectors, which would stall store forwarding).
+        let mut x_ij = [[T::zero(); LANES]; D];
+        let mut v_ij = [[T::zero(); LANES]; D];
+        let mut rho = [T::zero(); LANES];
+        let mut c = [T::zero(); LANES];
+        let mut pt = [T::zero(); LANES];
+        let mut m = [T::zero(); LANES];
+        for l in 0..LANES {
+            let j = self.j[l];
+            let x = f.periodic.separation(&k.x, &f.x[j]);
+            let v = k.v - f.v[j];
+            for a in 0..D {
+                x_ij[a][l] = x[a];
+                v_ij[a][l] = v[a];
+            }
+            rho[l] = f.rho[j];
+            c[l] = f.c[j];
+            pt[l] = f.pressure_term[j];
+            m[l] = f.m[j];
+        }
+        for l in 0..LANES {
+            let mut r2 = T::zero();
+            let mut vr = T::zero();
+            for a in 0..D {
+                r2 += x_ij[a][l] * x_ij[a][l];
+                vr += v_ij[a][l] * x_ij[a][l];
+            }
+            let r = r2.sqrt();
+            // ∇_i W = x_ij (dW/dr)/r; coincident particles exert no force.
+            let dw_over_r = kernel.dw_dr(r) / r;
+            let g = if r > k.coincident {
+                dw_over_r
+            } else {
+                T::zero()
+            };
+            let v_grad = vr * g;
+            self.drho[l] += m[l] * v_grad;
+            // Π_ij as in `pass_b_particle`.
+            let hv = k.h * vr.min(T::zero());
+            let softened = r2 + k.softening;
+            let c_mean = (k.c + c[l]) * half;
+            let rho_mean = (k.rho + rho[l]) * half;
+            let pi =
+                hv * (k.beta * hv - k.alpha * c_mean * softened) / (softened * softened * rho_mean);
+            let s = m[l] * (k.pressure_term + pt[l] + pi);
+            for (acc, x) in self.acc.iter_mut().zip(&x_ij) {
+                acc[l] -= x[l] * (g * s);
+            }
+            // Half the work of the pair force on the relative motion heats i.
+            self.du[l] += s * v_grad * half;
+        }
+        self.len = 0;
+    }
+
+    /// The lane sums, added in a fixed order.
+    #[inline(always)]
+    fn totals(&self) -> (T, Vector<T, D>, T) {
+        let sum = |v: &[T; LANES]| v.iter().fold(T::zero(), |a, &b| a + b);
+        (
+            sum(&self.drho),
+            Vector::from_fn(|a, _| sum(&self.acc[a])),
+            sum(&self.du),
+        )
+    }
+}
+
 #[inline(never)]
 fn pass_b_particle<T, const D: usize, K, B, V, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
@@ -540,8 +684,10 @@ where
     B: BoundaryModel,
     V: ViscosityOperator,
 {
+    let f = &f.resliced();
     let half = T::lit(0.5);
     let av = phys.av;
+    let epsilon2 = av.epsilon * av.epsilon;
     let x_i = f.x[i];
     let v_i = f.v[i];
     let h_i = f.h[i];
@@ -561,8 +707,33 @@ where
     // With `CONTINUITY` (the fused pass), the density rate of the same pairs, as pass
     // A sums it (the same bits); zero otherwise.
     let mut drho = T::zero();
+    // Without viscous terms, fluid neighbours of equal h go through `FluidLanes`.
+    let batched = !V::NEEDS_STRAIN && !V::NEEDS_VELOCITY;
+    let mut lanes = FluidLanes::<T, D>::new();
+    let lane_kernel = K::at::<T, D>(h_i);
+    let lane_constants = LaneConstants {
+        i,
+        x: x_i,
+        v: v_i,
+        h: h_i,
+        rho: rho_i,
+        c: c_i,
+        pressure_term: p_i,
+        coincident: h_i * T::lit(1e-9),
+        softening: epsilon2 * h_i * h_i,
+        alpha: av.alpha,
+        beta: av.beta,
+    };
     for &j in neighbours {
         let j = j as usize;
+        if batched && j < f.n_fluid && f.h[j] == h_i {
+            lanes.j[lanes.len] = j;
+            lanes.len += 1;
+            if lanes.len == LANES {
+                lanes.flush(f, &lane_kernel, &lane_constants);
+            }
+            continue;
+        }
         let Some(Pair {
             x_ij,
             r2,
@@ -579,18 +750,17 @@ where
         if CONTINUITY {
             drho += m_j * v_ij.dot(&grad);
         }
-        let vr = v_ij.dot(&x_ij);
-        // Evaluated for every pair and selected, not branched on: approaching and
-        // receding neighbours alternate unpredictably.
-        let mu_ij = h_ij * vr / (r2 + av.epsilon * av.epsilon * h_ij * h_ij);
+        // Monaghan's Π_ij = (−α c̄ µ + β µ²)/ρ̄ with µ = h vr/(r² + ε²h²) for
+        // approaching pairs (vr < 0), else 0. With vr clamped to ≤ 0 and the two
+        // divisions merged it needs no branch (approaching and receding neighbours
+        // alternate unpredictably) and one division:
+        // Π = h vr (β h vr − α c̄ (r² + ε²h²)) / ((r² + ε²h²)² ρ̄).
+        let hv = h_ij * v_ij.dot(&x_ij).min(T::zero());
+        let softened = r2 + epsilon2 * h_ij * h_ij;
         let c_mean = (c_i + f.c[j]) * half;
         let rho_mean = (rho_i + rho_j) * half;
-        let pi_approaching = (-av.alpha * c_mean * mu_ij + av.beta * mu_ij * mu_ij) / rho_mean;
-        let pi_ij = if vr < T::zero() {
-            pi_approaching
-        } else {
-            T::zero()
-        };
+        let pi_ij =
+            hv * (av.beta * hv - av.alpha * c_mean * softened) / (softened * softened * rho_mean);
         let a_pressure = grad * (m_j * (p_i + f.pressure_term[j] + pi_ij));
         acc -= a_pressure;
         let mut a_diss = -a_pressure;
@@ -634,6 +804,15 @@ where
             Vector::zeros()
         };
         heat.add(&a_diss, &a_wall, &v_ij, &f.v[j], boundary_j);
+    }
+    if batched {
+        if lanes.len > 0 {
+            lanes.flush(f, &lane_kernel, &lane_constants);
+        }
+        let (lane_drho, lane_acc, lane_du) = lanes.totals();
+        drho += lane_drho;
+        acc += lane_acc;
+        heat.du += lane_du;
     }
     (acc + phys.body_force, heat, drho)
 }

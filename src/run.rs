@@ -120,6 +120,8 @@ pub struct RunSummary {
     pub particle_steps_per_second: f64,
     /// Mean neighbours per particle and step.
     pub neighbours_per_particle: f64,
+    /// Builds of the neighbour grid (once per step without a Verlet skin).
+    pub neighbour_builds: u64,
     /// Worker threads.
     pub threads: usize,
     /// "f32" or "f64".
@@ -409,6 +411,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         ViscousStepName::Explicit => ViscousStep::Explicit,
         ViscousStepName::Implicit => ViscousStep::Implicit,
     };
+    solver.neighbour_skin = T::lit(case.neighbours.skin);
     solver.surface = SurfaceTreatment {
         detect: case.surface.detect,
         h_factor: T::lit(case.surface.h_factor),
@@ -813,6 +816,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         pair_interactions: solver.pair_interactions,
         pair_interactions_per_second: solver.pair_interactions as f64 / solver_seconds.max(1e-9),
         particle_steps_per_second: (n as f64) * solver.steps as f64 / solver_seconds.max(1e-9),
+        neighbour_builds: solver.neighbours.builds,
         neighbours_per_particle: solver.pair_interactions as f64
             / (solver.steps.max(1) as f64 * n.max(1) as f64),
         threads: solver.threads(),

@@ -11,6 +11,9 @@ use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
 use rayon::prelude::*;
+
+/// Default [`Solver::neighbour_skin`]: a tenth of the support radius.
+pub const DEFAULT_SKIN: f64 = 0.1;
 use std::marker::PhantomData;
 
 /// How many threads the passes use: a runtime value. Results do not depend on it.
@@ -240,6 +243,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// Particles are reordered by cell every this many steps (0: never), so that
     /// neighbours sit close together in memory.
     pub reorder_every: u64,
+    /// Verlet skin of the neighbour lists, in units of the smallest support radius
+    /// (0: the grid is built every step); see [`Neighbours::update`]. The particles
+    /// are reordered only at a build.
+    pub neighbour_skin: T,
+    reordered_at: u64,
     /// Free-surface detection and treatment (SPEC §7); off by default. See
     /// [`Solver::evaluate_rates`] for when flags, pressure and `h` change.
     pub surface: SurfaceTreatment<T>,
@@ -304,6 +312,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             pair_interactions: 0,
             last_dt: (0.0, StepLimit::Courant),
             reorder_every: 25,
+            neighbour_skin: T::lit(DEFAULT_SKIN),
+            reordered_at: 0,
             surface: SurfaceTreatment::default(),
             viscous_step: ViscousStep::Explicit,
             implicit: ImplicitViscosity::default(),
@@ -464,7 +474,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             par,
             ..
         } = self;
-        par.install(|| neighbours.rebuild(&p.x, &p.h, p.n_fluid, support, periodic))
+        let skin = self.neighbour_skin;
+        par.install(|| neighbours.update(&p.x, &p.h, p.n_fluid, support, skin, periodic))
             .map_err(|source| StepError::Grid { time, source })?;
         self.pair_interactions += self.neighbours.pair_count() as u64;
         let listed = std::time::Instant::now();
@@ -761,6 +772,15 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         dt
     }
 
+    fn lists_current(&self) -> bool {
+        let p = &self.particles;
+        let (support, periodic) = (T::lit(K::SUPPORT), &self.periodic);
+        self.par.install(|| {
+            self.neighbours
+                .is_current(&p.x, &p.h, p.n_fluid, support, periodic)
+        })
+    }
+
     /// Advances by one step of the predictor–corrector, not past `t_limit`.
     ///
     /// On entry `v`, `ρ` hold the predicted values at `t^n` (the paper's predictor
@@ -775,11 +795,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
         let started = std::time::Instant::now();
-        if self.reorder_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.reorder_every)
-        {
+        let due = self.reorder_every > 0
+            && self.steps > 0
+            && self.steps >= self.reordered_at + self.reorder_every;
+        // Reordering invalidates the lists, so it waits for a build.
+        if due && !self.lists_current() {
+            self.reordered_at = self.steps;
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
             self.particles.permute(&self.order, &mut self.done);
+            self.neighbours.invalidate();
         }
         self.phase_times.neighbours += started.elapsed();
         self.evaluate_rates()?;

@@ -277,6 +277,20 @@ fn surface_h_factor_out_of_range() {
 }
 
 #[test]
+fn neighbour_skin_out_of_range() {
+    let err = rejects("[neighbours]\nskin = -0.1\n", &[], "neighbours.skin");
+    assert!(err.to_string().contains("in [0, 1]"), "{err}");
+    rejects("[neighbours]\nskin = 1.5\n", &[], "neighbours.skin");
+    rejects("[neighbours]\nskin = nan\n", &[], "neighbours.skin");
+    rejects("[neighbours]\nradius = 0.1\n", &[], "neighbours.radius");
+    rejects(
+        DAM_BREAK_WET_BED,
+        &[("neighbours.skin", "2")],
+        "neighbours.skin",
+    );
+}
+
+#[test]
 fn surface_every_must_be_a_positive_integer() {
     let err = rejects("[surface]\nevery = 0\n", &[], "surface.every");
     assert_eq!(

@@ -36,9 +36,13 @@ const F32_BOUND: f64 = 100.0 * f32::EPSILON as f64;
 /// A periodic box of `n^D` particles on the lattice `(i + 1/2) dx`, period `n dx`,
 /// with velocity `v(x) = U + A sin(2π y/L) e_x + A cos(2π x/L) e_y + B sin(2π x/L) e_x`
 /// (plus `A sin(2π x/L) cos(2π y/L) e_z` in 3-D), constant-stiffness Tait EOS,
-/// tensor viscosity with ν = 1e-5 m²/s: the viscous stress is a visible part of the
-/// force, and the viscous step limit (0.125 h²/ν ≈ 2 s) stays far above the acoustic one.
-fn periodic_box<T: Real, const D: usize>(n: usize) -> Solver<T, D, CubicSpline, Morris1997> {
+/// the given viscosity operator with ν = 1e-5 m²/s (with the tensor, the viscous
+/// stress is a visible part of the force), and the viscous step limit
+/// (0.125 h²/ν ≈ 2 s) stays far above the acoustic one.
+fn periodic_box<T: Real, const D: usize>(
+    n: usize,
+    viscosity: Viscosity,
+) -> Solver<T, D, CubicSpline, Morris1997> {
     let layout = PeriodicBox {
         sites: n,
         dx: DX,
@@ -66,7 +70,7 @@ fn periodic_box<T: Real, const D: usize>(n: usize) -> Solver<T, D, CubicSpline, 
         particles,
         Vec::new(),
         Physics::unbounded(RHO0, C0, 1e-2),
-        Viscosity::Tensor,
+        viscosity,
         stepping,
         par,
     );
@@ -92,8 +96,8 @@ fn momentum<T: Real, const D: usize>(s: &Solver<T, D, CubicSpline, Morris1997>) 
 
 /// Steps the box `steps` times and returns the largest relative drift of `Σ m v`
 /// seen after any step (relative to `Σ m |v|` at t = 0).
-fn drift<T: Real, const D: usize>(n: usize, steps: u64) -> f64 {
-    let mut solver = periodic_box::<T, D>(n);
+fn drift<T: Real, const D: usize>(n: usize, steps: u64, viscosity: Viscosity) -> f64 {
+    let mut solver = periodic_box::<T, D>(n, viscosity);
     let (p0, scale) = momentum(&solver);
     let mut worst: f64 = 0.0;
     let mut max_density_change: f64 = 0.0;
@@ -133,21 +137,79 @@ fn drift<T: Real, const D: usize>(n: usize, steps: u64) -> f64 {
 
 #[test]
 fn periodic_box_2d_f64_conserves_momentum() {
-    let worst = drift::<f64, 2>(20, 1_000);
+    let worst = drift::<f64, 2>(20, 1_000, Viscosity::Tensor);
     assert!(worst <= 1e-12, "momentum drift {worst:e} exceeds 1e-12");
 }
 
 #[test]
 fn periodic_box_3d_f64_conserves_momentum() {
-    let worst = drift::<f64, 3>(10, 200);
+    let worst = drift::<f64, 3>(10, 200, Viscosity::Tensor);
     assert!(worst <= 1e-12, "momentum drift {worst:e} exceeds 1e-12");
 }
 
 #[test]
 fn periodic_box_2d_f32_conserves_momentum() {
-    let worst = drift::<f32, 2>(20, 1_000);
+    let worst = drift::<f32, 2>(20, 1_000, Viscosity::Tensor);
     assert!(
         worst <= F32_BOUND,
         "momentum drift {worst:e} exceeds {F32_BOUND:e}"
     );
+}
+
+/// Without physical viscosity, fluid pairs go through pass B's batched (vector)
+/// path: it must keep the pair forces antisymmetric too.
+#[test]
+fn periodic_box_2d_f64_inviscid_conserves_momentum() {
+    let worst = drift::<f64, 2>(20, 1_000, Viscosity::None);
+    assert!(worst <= 1e-12, "momentum drift {worst:e} exceeds 1e-12");
+}
+
+#[test]
+fn periodic_box_3d_f32_inviscid_conserves_momentum() {
+    let worst = drift::<f32, 3>(10, 200, Viscosity::None);
+    assert!(
+        worst <= F32_BOUND,
+        "momentum drift {worst:e} exceeds {F32_BOUND:e}"
+    );
+}
+
+/// Pass B's batched path (fluid pairs of equal h, no viscous terms) against its
+/// per-pair path (taken for the Morris Laplacian, here with µ = 0, so the same
+/// forces): from one state, with pressure and artificial viscosity both acting, the
+/// density rates, accelerations and heating rates agree to round-off.
+fn batched_rates_match_per_pair<const D: usize>(n: usize) {
+    let mut batched = periodic_box::<f64, D>(n, Viscosity::None);
+    batched.physics.mu = 0.0;
+    for _ in 0..30 {
+        batched.step(f64::INFINITY).expect("the box steps");
+    }
+    let mut per_pair = periodic_box::<f64, D>(n, Viscosity::Laplacian);
+    per_pair.physics.mu = 0.0;
+    per_pair.particles = batched.particles.clone();
+    batched.evaluate_rates().expect("rates");
+    per_pair.evaluate_rates().expect("rates");
+    let (a, b) = (&batched.particles, &per_pair.particles);
+    let worst = |x: &dyn Fn(usize) -> f64, y: &dyn Fn(usize) -> f64| {
+        let scale = (0..a.n_fluid).map(|i| y(i).abs()).fold(0.0, f64::max);
+        let diff = (0..a.n_fluid)
+            .map(|i| (x(i) - y(i)).abs())
+            .fold(0.0, f64::max);
+        assert!(scale > 0.0, "a rate is zero everywhere: nothing was tested");
+        diff / scale
+    };
+    let drho = worst(&|i| a.drho[i], &|i| b.drho[i]);
+    let du = worst(&|i| a.du[i], &|i| b.du[i]);
+    let dv = (0..D)
+        .map(|k| worst(&|i| a.dv[i][k], &|i| b.dv[i][k]))
+        .fold(0.0, f64::max);
+    println!("{D}-D batched vs per pair: drho {drho:.1e}, dv {dv:.1e}, du {du:.1e}");
+    for (name, e) in [("drho/dt", drho), ("dv/dt", dv), ("du/dt", du)] {
+        assert!(e <= 1e-12, "{name} differs by {e:e} of its largest value");
+    }
+}
+
+#[test]
+fn batched_rates_match_per_pair_rates() {
+    batched_rates_match_per_pair::<2>(20);
+    batched_rates_match_per_pair::<3>(8);
 }

@@ -307,6 +307,8 @@ pub struct Case {
     pub time: Time,
     /// Free-surface detection and treatment (SPEC §7).
     pub surface: Surface,
+    /// Neighbour lists.
+    pub neighbours: Neighbours,
     /// What a run writes.
     pub output: Output,
 }
@@ -553,6 +555,15 @@ pub struct Surface {
     pub h_factor: f64,
     /// Detect every this many steps, >= 1.
     pub every: u64,
+}
+
+/// The neighbour lists: Verlet lists with a skin, built only when a particle may
+/// have come within reach from beyond it (see `Neighbours::update`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Neighbours {
+    /// Skin in units of the support radius, in [0, 1]; 0 builds the grid every step.
+    pub skin: f64,
 }
 
 /// What a run writes.

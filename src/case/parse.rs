@@ -8,7 +8,7 @@
 
 use super::{
     ArtificialViscosity, Case, CaseError, Channel, DamBreak, Eos, Film, Fluid, Geometry,
-    GeometryKind, Hydrostatic, Name, Output, Resolution, Surface, Time, Walls,
+    GeometryKind, Hydrostatic, Name, Neighbours, Output, Resolution, Surface, Time, Walls,
 };
 use toml::{Table, Value};
 
@@ -28,6 +28,7 @@ const TOP: &[&str] = &[
     "walls",
     "time",
     "surface",
+    "neighbours",
     "output",
 ];
 const DAM_BREAK: &[&str] = &[
@@ -50,6 +51,7 @@ const ARTIFICIAL_VISCOSITY: &[&str] = &["alpha", "beta", "epsilon"];
 const WALLS: &[&str] = &["lj_factor", "lj_strength", "beta_max"];
 const TIME: &[&str] = &["end", "cfl", "dt", "viscous_step"];
 const SURFACE: &[&str] = &["detect", "h_factor", "every"];
+const NEIGHBOURS: &[&str] = &["skin"];
 const OUTPUT: &[&str] = &["frame_interval", "snapshots", "vtk", "png", "surface"];
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
@@ -81,6 +83,7 @@ fn section_keys(section: &str) -> Option<Vec<&'static str>> {
         "walls" => WALLS,
         "time" => TIME,
         "surface" => SURFACE,
+        "neighbours" => NEIGHBOURS,
         "output" => OUTPUT,
         _ => return None,
     };
@@ -98,6 +101,7 @@ const fn is_section(key: &str) -> bool {
             | b"walls"
             | b"time"
             | b"surface"
+            | b"neighbours"
             | b"output"
     )
 }
@@ -491,6 +495,12 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
     };
     s.finish()?;
 
+    let mut s = top.section("neighbours", NEIGHBOURS)?;
+    let neighbours = Neighbours {
+        skin: s.f64_or("skin", 0.1)?,
+    };
+    s.finish()?;
+
     let mut s = top.section("output", OUTPUT)?;
     let default_snapshots: &[f64] = if geometry.kind() == GeometryKind::DamBreak {
         &PAPER_SNAPSHOTS
@@ -523,6 +533,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         walls,
         time,
         surface,
+        neighbours,
         output,
     })
 }

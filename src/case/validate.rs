@@ -133,6 +133,14 @@ impl Case {
             ));
         }
 
+        let skin = self.neighbours.skin;
+        check(
+            "neighbours.skin",
+            skin,
+            (0.0..=1.0).contains(&skin),
+            "in [0, 1] (units of the support radius; 0 = build the grid every step)",
+        )?;
+
         positive("output.frame_interval", self.output.frame_interval)?;
         for (i, &s) in self.output.snapshots.iter().enumerate() {
             if !(s.is_finite() && (0.0..=t.end).contains(&s)) {
