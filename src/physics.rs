@@ -106,6 +106,10 @@ pub struct Fields<'a, T: Real, const D: usize> {
     pub walls: &'a [Wall<T, D>],
     /// Periodic axes.
     pub periodic: &'a Periodicity<T, D>,
+    /// Evaluate pass B's fluid pairs of equal `h` in vector lanes where the operator
+    /// allows it (the default); `false` takes the per-pair path for every pair, for
+    /// comparisons. The two agree to round-off.
+    pub lanes: bool,
 }
 
 impl<T: Real, const D: usize> Fields<'_, T, D> {
@@ -295,6 +299,82 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         });
 }
 
+/// Pass A's fluid neighbours of a fluid particle `i` with `i`'s own smoothing
+/// length, batched [`LANES`] at a time as in [`FluidLanes`]: the density rate and
+/// the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`. Unused lanes hold `i` itself.
+struct StrainLanes<T, const D: usize> {
+    len: usize,
+    j: [usize; LANES],
+    drho: [T; LANES],
+    grad_v: [[[T; LANES]; D]; D],
+}
+
+impl<T: Real, const D: usize> StrainLanes<T, D> {
+    fn new() -> Self {
+        let zero = [T::zero(); LANES];
+        Self {
+            len: 0,
+            j: [0; LANES],
+            drho: zero,
+            grad_v: [[zero; D]; D],
+        }
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn flush<K: Kernel>(
+        &mut self,
+        f: &Fields<'_, T, D>,
+        kernel: &KernelAt<T, D, K>,
+        i: usize,
+        x_i: &Vector<T, D>,
+        v_i: &Vector<T, D>,
+        coincident: T,
+        strain: bool,
+    ) {
+        for l in self.len..LANES {
+            self.j[l] = i;
+        }
+        let mut x_ij = [[T::zero(); LANES]; D];
+        let mut v_ij = [[T::zero(); LANES]; D];
+        let mut m = [T::zero(); LANES];
+        let mut volume = [T::zero(); LANES];
+        for l in 0..LANES {
+            let j = self.j[l];
+            let x = f.periodic.separation(x_i, &f.x[j]);
+            let v = v_i - f.v[j];
+            for a in 0..D {
+                x_ij[a][l] = x[a];
+                v_ij[a][l] = v[a];
+            }
+            m[l] = f.m[j];
+            volume[l] = f.volume[j];
+        }
+        for l in 0..LANES {
+            let mut r2 = T::zero();
+            let mut vr = T::zero();
+            for a in 0..D {
+                r2 += x_ij[a][l] * x_ij[a][l];
+                vr += v_ij[a][l] * x_ij[a][l];
+            }
+            let r = r2.sqrt();
+            let dw_over_r = kernel.dw_dr(r) / r;
+            let g = if r > coincident { dw_over_r } else { T::zero() };
+            self.drho[l] += m[l] * (vr * g);
+            if strain {
+                // v_ji ⊗ ∇_i W V_j with v_ji = −v_ij.
+                for (row, v) in self.grad_v.iter_mut().zip(&v_ij) {
+                    let va = -v[l] * volume[l];
+                    for (entry, x) in row.iter_mut().zip(&x_ij) {
+                        entry[l] += va * (x[l] * g);
+                    }
+                }
+            }
+        }
+        self.len = 0;
+    }
+}
+
 // One call per particle, not per pair: kept out of line so profiles name it.
 #[inline(never)]
 fn pass_a_particle<T, const D: usize, K, B, V>(
@@ -317,8 +397,21 @@ where
     let mut wall_distance = WallDistance::new();
     let mut drho = T::zero();
     let mut grad_v = Tensor::<T, D>::zeros();
+    let f = &f.resliced();
+    let batched = f.lanes && fluid_i;
+    let mut lanes = StrainLanes::<T, D>::new();
+    let lane_kernel = K::at::<T, D>(h_i);
+    let coincident = h_i * T::lit(1e-9);
     for &j in neighbours {
         let j = j as usize;
+        if batched && j < f.n_fluid && f.h[j] == h_i {
+            lanes.j[lanes.len] = j;
+            lanes.len += 1;
+            if lanes.len == LANES {
+                lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident, V::NEEDS_STRAIN);
+            }
+            continue;
+        }
         let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j) else {
             continue;
         };
@@ -340,6 +433,18 @@ where
                 -v_ij
             };
             grad_v += (v_ji * f.volume[j]) * grad.transpose();
+        }
+    }
+    if batched {
+        if lanes.len > 0 {
+            lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident, V::NEEDS_STRAIN);
+        }
+        let sum = |v: &[T; LANES]| v.iter().fold(T::zero(), |a, &b| a + b);
+        drho += sum(&lanes.drho);
+        for a in 0..D {
+            for b in 0..D {
+                grad_v[(a, b)] += sum(&lanes.grad_v[a][b]);
+            }
         }
     }
     let strain = if V::NEEDS_STRAIN {
@@ -568,6 +673,8 @@ struct FluidLanes<T, const D: usize> {
 /// What every pair of particle `i` shares in [`FluidLanes`].
 struct LaneConstants<T, const D: usize> {
     i: usize,
+    stress: Tensor<T, D>,
+    mu: T,
     x: Vector<T, D>,
     v: Vector<T, D>,
     h: T,
@@ -592,13 +699,16 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         }
     }
 
-    /// Adds the batch's pair terms to the lane sums and empties it.
+    /// Adds the batch's pair terms to the lane sums and empties it; with `tensor`
+    /// (a constant where it is inlined), the viscous stress term of
+    /// [`crate::viscosity::DeviatoricStress`] too.
     #[inline(always)]
     fn flush<K: Kernel>(
         &mut self,
         f: &Fields<'_, T, D>,
         kernel: &KernelAt<T, D, K>,
         k: &LaneConstants<T, D>,
+        tensor: bool,
     ) {
         let half = T::lit(0.5);
         for l in self.len..LANES {
@@ -612,8 +722,17 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         let mut c = [T::zero(); LANES];
         let mut pt = [T::zero(); LANES];
         let mut m = [T::zero(); LANES];
+        let mut stress = [[[T::zero(); LANES]; D]; D];
         for l in 0..LANES {
             let j = self.j[l];
+            if tensor {
+                let s_j = &f.stress[j];
+                for a in 0..D {
+                    for b in 0..D {
+                        stress[a][b][l] = k.stress[(a, b)] + s_j[(a, b)];
+                    }
+                }
+            }
             let x = f.periodic.separation(&k.x, &f.x[j]);
             let v = k.v - f.v[j];
             for a in 0..D {
@@ -655,6 +774,21 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
             }
             // Half the work of the pair force on the relative motion heats i.
             self.du[l] += s * v_grad * half;
+            if tensor {
+                // (σ_i/ρ_i² + σ_j/ρ_j²) ∇_i W m_j µ.
+                let scale = m[l] * k.mu;
+                let mut work = T::zero();
+                for a in 0..D {
+                    let mut row = T::zero();
+                    for b in 0..D {
+                        row += stress[a][b][l] * (x_ij[b][l] * g);
+                    }
+                    let a_visc = row * scale;
+                    self.acc[a][l] += a_visc;
+                    work += a_visc * v_ij[a][l];
+                }
+                self.du[l] -= work * half;
+            }
         }
         self.len = 0;
     }
@@ -707,12 +841,15 @@ where
     // With `CONTINUITY` (the fused pass), the density rate of the same pairs, as pass
     // A sums it (the same bits); zero otherwise.
     let mut drho = T::zero();
-    // Without viscous terms, fluid neighbours of equal h go through `FluidLanes`.
-    let batched = !V::NEEDS_STRAIN && !V::NEEDS_VELOCITY;
+    // Without viscous terms or with the stress tensor, fluid neighbours of equal h go
+    // through `FluidLanes`.
+    let batched = f.lanes && !V::NEEDS_VELOCITY;
     let mut lanes = FluidLanes::<T, D>::new();
     let lane_kernel = K::at::<T, D>(h_i);
     let lane_constants = LaneConstants {
         i,
+        stress: *stress_i,
+        mu: phys.mu,
         x: x_i,
         v: v_i,
         h: h_i,
@@ -730,7 +867,7 @@ where
             lanes.j[lanes.len] = j;
             lanes.len += 1;
             if lanes.len == LANES {
-                lanes.flush(f, &lane_kernel, &lane_constants);
+                lanes.flush(f, &lane_kernel, &lane_constants, V::NEEDS_STRAIN);
             }
             continue;
         }
@@ -807,7 +944,7 @@ where
     }
     if batched {
         if lanes.len > 0 {
-            lanes.flush(f, &lane_kernel, &lane_constants);
+            lanes.flush(f, &lane_kernel, &lane_constants, V::NEEDS_STRAIN);
         }
         let (lane_drho, lane_acc, lane_du) = lanes.totals();
         drho += lane_drho;

@@ -247,6 +247,9 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// (0: the grid is built every step); see [`Neighbours::update`]. The particles
     /// are reordered only at a build.
     pub neighbour_skin: T,
+    /// Pass B evaluates fluid pairs of equal `h` in vector lanes (see
+    /// [`Fields::lanes`]); on by default, off only for comparisons.
+    pub pair_lanes: bool,
     reordered_at: u64,
     /// Free-surface detection and treatment (SPEC §7); off by default. See
     /// [`Solver::evaluate_rates`] for when flags, pressure and `h` change.
@@ -313,6 +316,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             last_dt: (0.0, StepLimit::Courant),
             reorder_every: 25,
             neighbour_skin: T::lit(DEFAULT_SKIN),
+            pair_lanes: true,
             reordered_at: 0,
             surface: SurfaceTreatment::default(),
             viscous_step: ViscousStep::Explicit,
@@ -625,6 +629,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             stress: &self.stress,
             walls: &self.walls,
             periodic: &self.periodic,
+            lanes: self.pair_lanes,
         }
     }
 

@@ -173,18 +173,17 @@ fn periodic_box_3d_f32_inviscid_conserves_momentum() {
     );
 }
 
-/// Pass B's batched path (fluid pairs of equal h, no viscous terms) against its
-/// per-pair path (taken for the Morris Laplacian, here with µ = 0, so the same
-/// forces): from one state, with pressure and artificial viscosity both acting, the
-/// density rates, accelerations and heating rates agree to round-off.
-fn batched_rates_match_per_pair<const D: usize>(n: usize) {
-    let mut batched = periodic_box::<f64, D>(n, Viscosity::None);
-    batched.physics.mu = 0.0;
+/// Pass B's batched path (fluid pairs of equal h in vector lanes) against its
+/// per-pair path (`pair_lanes = false`): from one state, with pressure, artificial
+/// viscosity and (for the tensor) viscous stress acting, the density rates,
+/// accelerations and heating rates agree to round-off.
+fn batched_rates_match_per_pair<const D: usize>(n: usize, viscosity: Viscosity) {
+    let mut batched = periodic_box::<f64, D>(n, viscosity);
     for _ in 0..30 {
         batched.step(f64::INFINITY).expect("the box steps");
     }
-    let mut per_pair = periodic_box::<f64, D>(n, Viscosity::Laplacian);
-    per_pair.physics.mu = 0.0;
+    let mut per_pair = periodic_box::<f64, D>(n, viscosity);
+    per_pair.pair_lanes = false;
     per_pair.particles = batched.particles.clone();
     batched.evaluate_rates().expect("rates");
     per_pair.evaluate_rates().expect("rates");
@@ -202,7 +201,7 @@ fn batched_rates_match_per_pair<const D: usize>(n: usize) {
     let dv = (0..D)
         .map(|k| worst(&|i| a.dv[i][k], &|i| b.dv[i][k]))
         .fold(0.0, f64::max);
-    println!("{D}-D batched vs per pair: drho {drho:.1e}, dv {dv:.1e}, du {du:.1e}");
+    println!("{D}-D {viscosity:?}, batched vs per pair: drho {drho:.1e}, dv {dv:.1e}, du {du:.1e}");
     for (name, e) in [("drho/dt", drho), ("dv/dt", dv), ("du/dt", du)] {
         assert!(e <= 1e-12, "{name} differs by {e:e} of its largest value");
     }
@@ -210,6 +209,8 @@ fn batched_rates_match_per_pair<const D: usize>(n: usize) {
 
 #[test]
 fn batched_rates_match_per_pair_rates() {
-    batched_rates_match_per_pair::<2>(20);
-    batched_rates_match_per_pair::<3>(8);
+    for viscosity in [Viscosity::None, Viscosity::Tensor] {
+        batched_rates_match_per_pair::<2>(20, viscosity);
+        batched_rates_match_per_pair::<3>(8, viscosity);
+    }
 }
