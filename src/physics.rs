@@ -299,6 +299,59 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         });
 }
 
+/// The geometry of a batch of pairs `(i, j_l)`, loaded straight from the fields into
+/// lane values (not stored one by one and read back as vectors, which would stall
+/// store forwarding): `x_ij` and `v_ij` per component, `r²`, `v_ij · x_ij`, and the
+/// factor `g` of `∇_i W = x_ij g`, zero for coincident pairs (`r ≤ coincident`).
+struct LaneGeometry<T, const D: usize> {
+    x_ij: [[T; LANES]; D],
+    v_ij: [[T; LANES]; D],
+    r2: [T; LANES],
+    vr: [T; LANES],
+    g: [T; LANES],
+}
+
+#[inline(always)]
+fn lane_geometry<T: Real, const D: usize, K: Kernel>(
+    f: &Fields<'_, T, D>,
+    kernel: &KernelAt<T, D, K>,
+    x_i: &Vector<T, D>,
+    v_i: &Vector<T, D>,
+    j: &[usize; LANES],
+    coincident: T,
+) -> LaneGeometry<T, D> {
+    let zero = [T::zero(); LANES];
+    let mut geo = LaneGeometry {
+        x_ij: [zero; D],
+        v_ij: [zero; D],
+        r2: zero,
+        vr: zero,
+        g: zero,
+    };
+    for (l, &j) in j.iter().enumerate() {
+        let x = f.periodic.separation(x_i, &f.x[j]);
+        let v = v_i - f.v[j];
+        for a in 0..D {
+            geo.x_ij[a][l] = x[a];
+            geo.v_ij[a][l] = v[a];
+        }
+    }
+    for l in 0..LANES {
+        let mut r2 = T::zero();
+        let mut vr = T::zero();
+        for a in 0..D {
+            r2 += geo.x_ij[a][l] * geo.x_ij[a][l];
+            vr += geo.v_ij[a][l] * geo.x_ij[a][l];
+        }
+        let r = r2.sqrt();
+        let dw_over_r = kernel.dw_dr(r) / r;
+        geo.r2[l] = r2;
+        geo.vr[l] = vr;
+        geo.g[l] = if r > coincident { dw_over_r } else { T::zero() };
+    }
+    geo
+}
+
 /// Pass A's fluid neighbours of a fluid particle `i` with `i`'s own smoothing
 /// length, batched [`LANES`] at a time as in [`FluidLanes`]: the density rate and
 /// the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`. Unused lanes hold `i` itself.
@@ -335,37 +388,18 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
         for l in self.len..LANES {
             self.j[l] = i;
         }
-        let mut x_ij = [[T::zero(); LANES]; D];
-        let mut v_ij = [[T::zero(); LANES]; D];
-        let mut m = [T::zero(); LANES];
-        let mut volume = [T::zero(); LANES];
+        let geo = lane_geometry(f, kernel, x_i, v_i, &self.j, coincident);
+        let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
+        let m = self.j.map(|j| f.m[j]);
+        let volume = self.j.map(|j| f.volume[j]);
         for l in 0..LANES {
-            let j = self.j[l];
-            let x = f.periodic.separation(x_i, &f.x[j]);
-            let v = v_i - f.v[j];
-            for a in 0..D {
-                x_ij[a][l] = x[a];
-                v_ij[a][l] = v[a];
-            }
-            m[l] = f.m[j];
-            volume[l] = f.volume[j];
-        }
-        for l in 0..LANES {
-            let mut r2 = T::zero();
-            let mut vr = T::zero();
-            for a in 0..D {
-                r2 += x_ij[a][l] * x_ij[a][l];
-                vr += v_ij[a][l] * x_ij[a][l];
-            }
-            let r = r2.sqrt();
-            let dw_over_r = kernel.dw_dr(r) / r;
-            let g = if r > coincident { dw_over_r } else { T::zero() };
-            self.drho[l] += m[l] * (vr * g);
+            let g = geo.g[l];
+            self.drho[l] += m[l] * (geo.vr[l] * g);
             if strain {
                 // v_ji ⊗ ∇_i W V_j with v_ji = −v_ij.
-                for (row, v) in self.grad_v.iter_mut().zip(&v_ij) {
+                for (row, v) in self.grad_v.iter_mut().zip(v_ij) {
                     let va = -v[l] * volume[l];
-                    for (entry, x) in row.iter_mut().zip(&x_ij) {
+                    for (entry, x) in row.iter_mut().zip(x_ij) {
                         entry[l] += va * (x[l] * g);
                     }
                 }
@@ -714,18 +748,15 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         for l in self.len..LANES {
             self.j[l] = k.i;
         }
-        // Loaded straight from the fields into lane values (not stored one by one and
-        // read back as vectors, which would stall store forwarding).
-        let mut x_ij = [[T::zero(); LANES]; D];
-        let mut v_ij = [[T::zero(); LANES]; D];
-        let mut rho = [T::zero(); LANES];
-        let mut c = [T::zero(); LANES];
-        let mut pt = [T::zero(); LANES];
-        let mut m = [T::zero(); LANES];
+        let geo = lane_geometry(f, kernel, &k.x, &k.v, &self.j, k.coincident);
+        let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
+        let rho = self.j.map(|j| f.rho[j]);
+        let c = self.j.map(|j| f.c[j]);
+        let pt = self.j.map(|j| f.pressure_term[j]);
+        let m = self.j.map(|j| f.m[j]);
         let mut stress = [[[T::zero(); LANES]; D]; D];
-        for l in 0..LANES {
-            let j = self.j[l];
-            if tensor {
+        if tensor {
+            for (l, &j) in self.j.iter().enumerate() {
                 let s_j = &f.stress[j];
                 for a in 0..D {
                     for b in 0..D {
@@ -733,32 +764,9 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
                     }
                 }
             }
-            let x = f.periodic.separation(&k.x, &f.x[j]);
-            let v = k.v - f.v[j];
-            for a in 0..D {
-                x_ij[a][l] = x[a];
-                v_ij[a][l] = v[a];
-            }
-            rho[l] = f.rho[j];
-            c[l] = f.c[j];
-            pt[l] = f.pressure_term[j];
-            m[l] = f.m[j];
         }
         for l in 0..LANES {
-            let mut r2 = T::zero();
-            let mut vr = T::zero();
-            for a in 0..D {
-                r2 += x_ij[a][l] * x_ij[a][l];
-                vr += v_ij[a][l] * x_ij[a][l];
-            }
-            let r = r2.sqrt();
-            // ∇_i W = x_ij (dW/dr)/r; coincident particles exert no force.
-            let dw_over_r = kernel.dw_dr(r) / r;
-            let g = if r > k.coincident {
-                dw_over_r
-            } else {
-                T::zero()
-            };
+            let (r2, vr, g) = (geo.r2[l], geo.vr[l], geo.g[l]);
             let v_grad = vr * g;
             self.drho[l] += m[l] * v_grad;
             // Π_ij as in `pass_b_particle`.
@@ -769,7 +777,7 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
             let pi =
                 hv * (k.beta * hv - k.alpha * c_mean * softened) / (softened * softened * rho_mean);
             let s = m[l] * (k.pressure_term + pt[l] + pi);
-            for (acc, x) in self.acc.iter_mut().zip(&x_ij) {
+            for (acc, x) in self.acc.iter_mut().zip(x_ij) {
                 acc[l] -= x[l] * (g * s);
             }
             // Half the work of the pair force on the relative motion heats i.
