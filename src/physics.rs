@@ -589,8 +589,9 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
 /// Passes A and B fused, for viscosity operators that need no strain rate
 /// (`V::NEEDS_STRAIN` false): one sweep over the lists gives `dρ/dt` for every
 /// particle and, for every fluid particle, what [`momentum_and_heating`] gives. The
-/// pair geometry is evaluated once instead of twice; every output has the same bits
-/// as the two passes give.
+/// pair geometry is evaluated once instead of twice. Every output has the same bits
+/// as the two passes give for `Inviscid`; for the Laplacian, pass A batches fluid
+/// pairs in lanes and pass B does not, so `dρ/dt` agrees only to round-off.
 ///
 /// # Panics
 /// When `V` needs the strain rate: pass B would read strain rates pass A has not
@@ -846,8 +847,9 @@ where
     let mut wall_distance = WallDistance::new();
     let mut acc = Vector::<T, D>::zeros();
     let mut heat = Heating::default();
-    // With `CONTINUITY` (the fused pass), the density rate of the same pairs, as pass
-    // A sums it (the same bits); zero otherwise.
+    // With `CONTINUITY` (the fused pass), the density rate of the same pairs, summed
+    // as pass A sums it when both batch the same pairs; unused otherwise (the lanes
+    // still add it: one multiply-add per pair).
     let mut drho = T::zero();
     // Without viscous terms or with the stress tensor, fluid neighbours of equal h go
     // through `FluidLanes`.

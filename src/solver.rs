@@ -685,8 +685,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     }
 
     /// Pass B ([`physics::momentum_and_heating`]) or, `with_continuity`, passes A and
-    /// B in one sweep ([`physics::continuity_momentum_and_heating`], the same bits;
-    /// only for an operator that needs no strain rate).
+    /// B in one sweep ([`physics::continuity_momentum_and_heating`]; only for an
+    /// operator that needs no strain rate).
     fn momentum_rates<V: crate::viscosity::ViscosityOperator>(&mut self, with_continuity: bool) {
         let mut drho = if with_continuity {
             std::mem::take(&mut self.particles.drho)
