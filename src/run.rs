@@ -456,6 +456,10 @@ pub fn frame_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     }
 }
 
+/// The most nodes of a free-surface profile's grid (see [`profile_of`]): a tank of
+/// 1.5 m × 0.3 m at the fine preset's dx has about 4 × 10⁵.
+pub const MAX_PROFILE_NODES: usize = 16_000_000;
+
 /// The name of the free-surface file at time `t`: `t0.156.csv` (milliseconds, or
 /// more digits when the time needs them).
 pub fn surface_file_name(t: f64) -> String {
@@ -469,7 +473,10 @@ pub fn surface_file_name(t: f64) -> String {
 /// The free surface of a tank or channel run at the solver's current time (see
 /// [`crate::profile`]): the colour function of the fluid and the fixed walls, in the
 /// tank's inside kept one spacing off the side walls and the floor, up to the wall
-/// tops or above the highest fluid particle.
+/// tops or above the highest fluid particle. Without a tank (film, channels) the
+/// region spans the period along a periodic x and otherwise the fluid's extent plus
+/// a support radius; its grid is coarsened, if need be, to at most
+/// [`MAX_PROFILE_NODES`] nodes.
 pub fn profile_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     s: &Solver<T, D, K, B>,
     case: &Case,
@@ -489,25 +496,46 @@ pub fn profile_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             h: p.h0[i].to_f64(),
         })
         .collect();
-    let highest = (0..p.n_fluid)
-        .map(|i| p.x[i][1].to_f64())
-        .filter(|y| y.is_finite())
-        .fold(f64::NEG_INFINITY, f64::max);
-    let (lo, hi) = s.container.unwrap_or_else(|| {
-        let far = T::lit(1e30);
-        (Vector::from_element(-far), Vector::from_element(far))
-    });
-    let x_lo = lo[0].to_f64().max(-1e6) + dx;
-    let x_hi = hi[0].to_f64().min(1e6) - dx;
-    let y_lo = lo[1].to_f64().max(-1e6) + dx;
-    let y_hi = case
-        .geometry
-        .tank_height()
-        .max(highest + 2.0 * case.smoothing_length() * K::SUPPORT);
+    // The fluid's extent along x and y (finite positions only).
+    let extent = |k: usize| {
+        (0..p.n_fluid)
+            .map(|i| p.x[i][k].to_f64())
+            .filter(|c| c.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                (lo.min(c), hi.max(c))
+            })
+    };
+    let reach = 2.0 * case.smoothing_length() * K::SUPPORT;
+    let ((x_min, x_max), (y_min, highest)) = (extent(0), extent(1));
+    // A container side counts where it is a wall (closed, finite); an open side
+    // is at ±1e30.
+    let wall = |c: T| Some(c.to_f64()).filter(|c| c.abs() < 1e6);
+    let side = |k: usize, upper: bool| {
+        s.container
+            .as_ref()
+            .and_then(|(lo, hi)| wall(if upper { hi[k] } else { lo[k] }))
+    };
+    let (x_lo, x_hi) = match s.periodic.axes[0] {
+        Some((lo, hi)) => (lo.to_f64(), hi.to_f64()),
+        None => (
+            side(0, false).map_or(x_min - reach, |c| c + dx),
+            side(0, true).map_or(x_max + reach, |c| c - dx),
+        ),
+    };
+    let y_lo = side(1, false).map_or(y_min - reach, |c| c + dx);
+    let y_hi = case.geometry.tank_height().max(highest + reach);
+    let (x_lo, y_lo) = (
+        if x_lo.is_finite() { x_lo } else { 0.0 },
+        if y_lo.is_finite() { y_lo } else { 0.0 },
+    );
+    let (x_hi, y_hi) = (x_hi.max(x_lo), y_hi.max(y_lo));
+    let nodes = ((x_hi - x_lo) / (GRID_PER_SPACING * dx) + 1.0)
+        * ((y_hi - y_lo) / (GRID_PER_SPACING * dx) + 1.0);
+    let coarsening = (nodes / MAX_PROFILE_NODES as f64).sqrt().max(1.0);
     let region = Region {
         lo: [x_lo, y_lo],
-        hi: [x_hi.max(x_lo), y_hi.max(y_lo)],
-        cell: GRID_PER_SPACING * dx,
+        hi: [x_hi, y_hi],
+        cell: GRID_PER_SPACING * dx * coarsening,
         plane: [0.5 * case.geometry.tank_width()],
         spacing: dx,
     };

@@ -431,3 +431,49 @@ fn diverging_run_stops_with_a_message_and_keeps_its_output() {
         "the initial frame and the failing state are kept ({frames})"
     );
 }
+
+/// Every case file in `cases/` runs a short while to completion with the outputs it
+/// asks for (VTK, PNG, free-surface profile), exit code 0. The periodic cases (film,
+/// Poiseuille, Couette) have no tank: their surface profile once sized its grid from
+/// an unbounded region and aborted at the final snapshot, allocating 65 TB.
+#[test]
+fn every_shipped_case_runs_to_its_end() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut names: Vec<_> = std::fs::read_dir(&cases)
+        .expect("cases/ can be listed")
+        .map(|e| e.expect("cases/ entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 6, "cases/ holds {names:?}");
+    for case in names {
+        let stem = case
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .expect("UTF-8 name");
+        let out = scratch(&format!("case-{stem}")).join("out");
+        // The coarsest preset is enough to check that the dam break runs.
+        let mut args = vec![
+            "run",
+            case.to_str().expect("manifest path is UTF-8"),
+            "--set",
+            "time.end=0.002",
+            "--out",
+            out.to_str().expect("scratch path is UTF-8"),
+            "--quiet",
+        ];
+        if stem.starts_with("dam_break") {
+            args.extend(["--set", "resolution.preset=coarse"]);
+        }
+        let result = sphlab(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(0), "{stem}: stderr:\n{stderr}");
+        let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+        let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        assert_eq!(summary["status"], "completed", "{stem}: {text}");
+        assert!(
+            summary["steps"].as_u64().is_some_and(|n| n > 0),
+            "{stem}: {text}"
+        );
+    }
+}
