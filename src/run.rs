@@ -507,9 +507,8 @@ pub fn profile_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     };
     let reach = 2.0 * case.smoothing_length() * K::SUPPORT;
     let ((x_min, x_max), (y_min, highest)) = (extent(0), extent(1));
-    // A container side counts where it is a wall (closed, finite); an open side
-    // is at ±1e30.
-    let wall = |c: T| Some(c.to_f64()).filter(|c| c.abs() < 1e6);
+    // A container side counts where it is a wall; an open side is at ±`scene::FAR`.
+    let wall = |c: T| Some(c.to_f64()).filter(|c| c.abs() < crate::scene::FAR);
     let side = |k: usize, upper: bool| {
         s.container
             .as_ref()

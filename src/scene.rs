@@ -14,8 +14,9 @@ use crate::neighbours::Periodicity;
 use crate::particles::{Particles, Seed};
 use crate::{Real, Vector};
 
-/// A value large enough to stand for an unbounded side of a wall box.
-const FAR: f64 = 1.0e6;
+/// A value large enough to stand for an unbounded side of a wall box or of the
+/// container (a side at `±FAR` is open).
+pub const FAR: f64 = 1.0e6;
 
 /// A tank of water, possibly with a gate: the dimensions of the layout \[m\].
 #[derive(Clone, Copy, Debug, PartialEq)]
