@@ -197,6 +197,7 @@ pub(crate) fn apply<T: Real, const D: usize>(
         .zip(lists.par_iter())
         .zip(coefficients.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, ((out, list), coefficients))| {
             for (k, out_i) in out.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
@@ -312,6 +313,7 @@ impl<T: Real, const D: usize> ImplicitViscosity<T, D> {
             .zip(lists.par_iter())
             .zip(self.coefficients.par_iter())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(c, ((((dv, du), power), list), coefficients))| {
                 let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
                 for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {

@@ -19,7 +19,11 @@
 //!
 //! The lists are built and read chunk by chunk ([`CHUNK`] particles each), and the
 //! chunking is independent of the thread count, so every sum runs in the same order
-//! on one thread or many: results are bitwise reproducible.
+//! on one thread or many: results are bitwise reproducible. Every loop over chunks
+//! gives rayon one chunk per job (`with_max_len(1)`): by default it splits the range
+//! into a few long pieces that cannot be stolen once begun, and since the boundary
+//! chunks at the end cost a fraction of a fluid chunk, one of two threads did 56 % of
+//! pass B and the other waited.
 
 use crate::{Real, Vector};
 use rayon::prelude::*;
@@ -339,6 +343,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .par_iter_mut()
             .zip(self.candidates.par_iter())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(c, (out, cand))| {
                 if periodic.any() {
                     keep_candidates(c, out, cand, x, h, half_support, |a, b| {
@@ -378,29 +383,33 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let n_chunks = n.div_ceil(CHUNK);
         lists.resize_with(n_chunks, ChunkNeighbours::default);
         let grid = &*self;
-        lists.par_iter_mut().enumerate().for_each(|(c, out)| {
-            out.start.clear();
-            out.list.clear();
-            out.start.push(0);
-            let end = ((c + 1) * CHUNK).min(n);
-            let mut runs = std::mem::take(&mut out.runs);
-            runs.home = None;
-            for i in c * CHUNK..end {
-                grid.gather(
-                    i,
-                    x,
-                    h,
-                    n_fluid,
-                    support,
-                    skin,
-                    periodic,
-                    &mut runs,
-                    &mut out.list,
-                );
-                out.start.push(out.list.len() as u32);
-            }
-            out.runs = runs;
-        });
+        lists
+            .par_iter_mut()
+            .enumerate()
+            .with_max_len(1)
+            .for_each(|(c, out)| {
+                out.start.clear();
+                out.list.clear();
+                out.start.push(0);
+                let end = ((c + 1) * CHUNK).min(n);
+                let mut runs = std::mem::take(&mut out.runs);
+                runs.home = None;
+                for i in c * CHUNK..end {
+                    grid.gather(
+                        i,
+                        x,
+                        h,
+                        n_fluid,
+                        support,
+                        skin,
+                        periodic,
+                        &mut runs,
+                        &mut out.list,
+                    );
+                    out.start.push(out.list.len() as u32);
+                }
+                out.runs = runs;
+            });
         Ok(())
     }
 

@@ -250,6 +250,7 @@ pub fn particle_terms<T: Real>(
         .par_chunks_mut(CHUNK)
         .zip(volume.par_chunks_mut(CHUNK))
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, (pressure_term, volume))| {
             let base = c * CHUNK;
             for (k, (pt, vol)) in pressure_term.iter_mut().zip(volume.iter_mut()).enumerate() {
@@ -282,6 +283,7 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         .zip(stress.par_chunks_mut(CHUNK))
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, (((drho, strain), stress), list))| {
             let outputs = drho
                 .iter_mut()
@@ -538,6 +540,7 @@ pub fn momentum<T, const D: usize, K, B, V>(
     dv.par_chunks_mut(CHUNK)
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, (dv, list))| {
             for (k, dv_i) in dv.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
@@ -571,6 +574,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
         .zip(wall_power.par_chunks_mut(CHUNK))
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, (((dv, du), power), list))| {
             let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
             for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
@@ -620,6 +624,7 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
         .zip(wall_power.par_chunks_mut(CHUNK))
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, ((((drho, dv), du), power), list))| {
             let outputs = drho
                 .iter_mut()
@@ -991,6 +996,7 @@ pub fn renormalised_boundary_strain<T, const D: usize, K, B>(
         .zip(stress.par_chunks_mut(CHUNK))
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, ((strain, stress), list))| {
             for (k, (strain_i, stress_i)) in strain.iter_mut().zip(stress.iter_mut()).enumerate() {
                 let i = c * CHUNK + k;
@@ -1095,6 +1101,7 @@ pub fn laplacian_coefficients<T, const D: usize, K, B>(
         .par_iter_mut()
         .zip(lists.par_iter())
         .enumerate()
+        .with_max_len(1)
         .for_each(|(c, (coefficients, list))| {
             for k in 0..list.start.len().saturating_sub(1) {
                 let i = c * CHUNK + k;

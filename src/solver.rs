@@ -199,6 +199,31 @@ fn hold_at_zero_pressure<T: Real>(rho0: T, rho: &mut T, rho_half: &mut T) {
     *rho_half = rho0;
 }
 
+/// What is wrong with a fluid particle's state, first found in this order: its
+/// density (not finite, or beyond ±50 % of `rho0`), velocity or position (not
+/// finite), as (quantity, value, limit) of [`StepError::Diverged`].
+fn divergence<T: Real, const D: usize>(
+    rho0: T,
+    rho: T,
+    v: &Vector<T, D>,
+    x: &Vector<T, D>,
+) -> Option<(&'static str, f64, &'static str)> {
+    if !rho.finite() {
+        return Some(("density", rho.to_f64(), "not finite"));
+    }
+    let ratio = (rho / rho0).to_f64();
+    if !(0.5..=1.5).contains(&ratio) {
+        return Some(("density", rho.to_f64(), "outside ±50 % of ρ0"));
+    }
+    if !v.iter().all(|c| c.finite()) {
+        return Some(("velocity", v.norm().to_f64(), "not finite"));
+    }
+    if !x.iter().all(|c| c.finite()) {
+        return Some(("position", x.norm().to_f64(), "not finite"));
+    }
+    None
+}
+
 /// The rates of the global energy accounts from the per-particle wall power: a sum
 /// in particle order, the same on any number of threads.
 fn wall_rates<T: Real>(power: &[WallPower<T>], m: &[T], n_fluid: usize) -> [f64; 3] {
@@ -356,20 +381,38 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| f(self))
     }
 
+    /// The equation of state for every particle (no check, so it cannot fail).
     fn update_pressure(&mut self) {
+        let unchecked = self.update_pressure_and_check(false);
+        debug_assert!(unchecked.is_ok());
+    }
+
+    /// The equation of state for every particle and, with `check`, the divergence
+    /// check of every fluid particle in the same sweep (one parallel region, not
+    /// two): a non-finite or out-of-range density, a non-finite velocity or
+    /// position stops the run with the first such particle in storage order, whatever the
+    /// thread count; a fluid particle outside the container is marked leaked.
+    ///
+    /// # Errors
+    /// [`StepError::Diverged`], only with `check`.
+    fn update_pressure_and_check(&mut self, check: bool) -> Result<(), StepError> {
+        let time = self.time;
+        let container = self.container;
         let eos = self.physics.eos;
         let p = &mut self.particles;
         let n_fluid = p.n_fluid;
         let zero_surface = self.surface_active;
         let (x, rho, pressure, sound) = (&p.x, &mut p.rho, &mut p.p, &mut p.c);
         let (surface, rho_half) = (&p.surface, &mut p.rho_half);
-        self.par.install(|| {
+        let (v, leaked) = (&p.v, &mut p.leaked);
+        let fault = self.par.install(|| {
             rho.par_iter_mut()
                 .zip(rho_half.par_iter_mut())
                 .zip(pressure.par_iter_mut())
                 .zip(sound.par_iter_mut())
+                .zip(leaked.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (((rho, rho_half), p_i), c_i))| {
+                .filter_map(|(i, ((((rho, rho_half), p_i), c_i), leaked))| {
                     // Walls never pull: a boundary particle below ρ0 would hold fluid
                     // to a receding wall (the lifted gate) by tension.
                     if i >= n_fluid && *rho < eos.rho0 {
@@ -380,8 +423,29 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     }
                     let b = eos.stiffness_at(x[i][1]);
                     (*p_i, *c_i) = eos.pressure_and_sound_speed(*rho, b);
-                });
+                    if !check || i >= n_fluid {
+                        return None;
+                    }
+                    if let Some((lo, hi)) = &container {
+                        let x = &x[i];
+                        if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
+                            *leaked = true;
+                        }
+                    }
+                    divergence(eos.rho0, *rho, &v[i], &x[i]).map(|fault| (i, fault))
+                })
+                .min_by_key(|&(i, _)| i)
         });
+        match fault {
+            Some((i, (quantity, value, limit))) => Err(StepError::Diverged {
+                time,
+                particle: self.particles.id[i],
+                quantity,
+                value,
+                limit,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Flags the free surface (Dilts 2000) from the current neighbour lists, with the
@@ -828,8 +892,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.advance(dt);
         self.time += dt.to_f64();
         self.steps += 1;
-        self.update_pressure();
-        let checked = self.check();
+        let checked = self.update_pressure_and_check(true);
         self.phase_times.integration += integrating.elapsed();
         checked
     }
@@ -878,14 +941,24 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let walls = &*walls;
         let periodic = &*periodic;
         let force = physics.body_force;
+        // One parallel sweep over every particle's state (three would wake the pool
+        // three times).
+        let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
+        let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
+        let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
         par.install(|| {
-            let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
             x.par_iter_mut()
                 .zip(v.par_iter_mut())
                 .zip(v_half.par_iter_mut())
                 .zip(events.par_iter_mut())
+                .zip(rho.par_iter_mut().zip(rho_half.par_iter_mut()))
+                .zip(u.par_iter_mut().zip(u_half.par_iter_mut()))
                 .enumerate()
-                .for_each(|(i, (((x, v), vh), event))| {
+                .for_each(|(i, (((((x, v), vh), event), (rho, rh)), (u, uh)))| {
+                    *rh += drho[i] * kick;
+                    *rho = *rh + drho[i] * predict;
+                    *uh += du[i] * kick;
+                    *u = *uh + du[i] * predict;
                     if i < n_fluid {
                         *vh += dv[i] * kick;
                         *x += *vh * dt;
@@ -913,22 +986,6 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         periodic.wrap(x);
                     }
                 });
-            let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
-            rho.par_iter_mut()
-                .zip(rho_half.par_iter_mut())
-                .zip(drho.par_iter())
-                .for_each(|((rho, rh), d)| {
-                    *rh += *d * kick;
-                    *rho = *rh + *d * predict;
-                });
-            let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
-            u.par_iter_mut()
-                .zip(u_half.par_iter_mut())
-                .zip(du.par_iter())
-                .for_each(|((u, uh), d)| {
-                    *uh += *d * kick;
-                    *u = *uh + *d * predict;
-                });
         });
         if track {
             let a = &mut self.accounts;
@@ -938,43 +995,6 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 a.potential_offset += m * e[1].to_f64();
             }
         }
-    }
-
-    fn check(&mut self) -> Result<(), StepError> {
-        let time = self.time;
-        let rho0 = self.physics.eos.rho0;
-        let p = &mut self.particles;
-        for i in 0..p.n_fluid {
-            let id = p.id[i];
-            let diverged = |quantity, value: f64, limit| StepError::Diverged {
-                time,
-                particle: id,
-                quantity,
-                value,
-                limit,
-            };
-            let rho = p.rho[i];
-            if !rho.finite() {
-                return Err(diverged("density", rho.to_f64(), "not finite"));
-            }
-            let ratio = (rho / rho0).to_f64();
-            if !(0.5..=1.5).contains(&ratio) {
-                return Err(diverged("density", rho.to_f64(), "outside ±50 % of ρ0"));
-            }
-            if !p.v[i].iter().all(|c| c.finite()) {
-                return Err(diverged("velocity", p.v[i].norm().to_f64(), "not finite"));
-            }
-            if !p.x[i].iter().all(|c| c.finite()) {
-                return Err(diverged("position", p.x[i].norm().to_f64(), "not finite"));
-            }
-            if let Some((lo, hi)) = &self.container {
-                let x = &p.x[i];
-                if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
-                    p.leaked[i] = true;
-                }
-            }
-        }
-        Ok(())
     }
 
     /// Fluid particles that have ever left the container.

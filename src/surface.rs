@@ -188,6 +188,7 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             .zip(lists.par_iter())
             .zip(self.scratch.par_iter_mut())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(c, ((flags, list), scratch))| {
                 for (k, flag) in flags.iter_mut().enumerate() {
                     let i = c * CHUNK + k;

@@ -92,3 +92,34 @@ fn dam_break_f64_is_bitwise_identical_on_one_and_two_threads() {
 fn dam_break_f32_is_bitwise_identical_on_one_and_two_threads() {
     check_bitwise::<f32>();
 }
+
+/// The step that diverges, and the error it reports (time, particle, quantity,
+/// value), on `threads` threads: the coarse dam break with a fixed step far above the
+/// acoustic limit.
+fn divergence<T: Real>(threads: usize) -> (u64, String) {
+    let overrides = [
+        ("resolution.preset".to_string(), "coarse".to_string()),
+        ("time.dt".to_string(), "0.002".to_string()),
+    ];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("case with a fixed step is valid");
+    let (mut solver, _) =
+        build_solver::<T, 2, CubicSpline, Morris1997>(&case, threads).expect("solver builds");
+    for step in 0..1000 {
+        if let Err(e) = solver.step(case.time.end) {
+            return (step, e.to_string());
+        }
+    }
+    panic!("a fixed step of 0.002 s did not diverge in 1000 steps");
+}
+
+/// The divergence check runs in parallel with the equation of state: it must still
+/// name the lowest-numbered faulty particle, so the error is the same on any thread
+/// count.
+#[test]
+fn divergence_is_reported_alike_on_one_and_two_threads() {
+    let one = divergence::<f64>(1);
+    let two = divergence::<f64>(2);
+    assert!(one.1.contains("particle"), "error: {}", one.1);
+    assert_eq!(one, two);
+}
