@@ -389,8 +389,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
 
     /// The equation of state for every particle and, with `check`, the divergence
     /// check of every fluid particle in the same sweep (one parallel region, not
-    /// two): a non-finite or out-of-range density, a non-finite velocity or
-    /// position stops the run with the first such particle in storage order, whatever the
+    /// two): a non-finite or out-of-range density, a non-finite velocity or position
+    /// stops the run with the first such particle in storage order, whatever the
     /// thread count; a fluid particle outside the container is marked leaked.
     ///
     /// # Errors
