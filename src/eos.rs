@@ -61,12 +61,16 @@ impl<T: Real> Tait<T> {
         let exponent = self.gamma - T::one();
         // An integer exponent (γ = 7: ratio⁶) by multiplication, a tenth of `powf`'s
         // cost; within a few ulp of it.
-        let pow_m1 =
-            if exponent == exponent.round() && exponent >= T::zero() && exponent <= T::lit(16.0) {
-                ratio.powu(exponent.to_f64() as u32)
-            } else {
-                ratio.powf(exponent)
-            };
+        // The test truncates instead of calling `round` (a library call per particle).
+        let whole = exponent.to_f64() as u32;
+        let pow_m1 = if exponent >= T::zero()
+            && exponent <= T::lit(16.0)
+            && f64::from(whole) == exponent.to_f64()
+        {
+            ratio.powu(whole)
+        } else {
+            ratio.powf(exponent)
+        };
         let pressure = b * (pow_m1 * ratio - T::one());
         let c2 = self.gamma * b / self.rho0 * pow_m1;
         (pressure, c2.max(T::zero()).sqrt())

@@ -802,8 +802,9 @@ fn keep_candidates<T: Real, const D: usize>(
     out.start.clear();
     out.start.push(0);
     // Every candidate is written and the cursor advanced only for a kept one (see
-    // `keep_near`); one resize per chunk instead of one per particle.
-    out.list.clear();
+    // `keep_near`); one resize per chunk instead of one per particle. The old
+    // entries are overwritten before they count, so they need not be cleared: only
+    // the slots beyond the previous list are zeroed.
     out.list.resize(cand.list.len(), 0);
     let slots = &mut out.list[..];
     let mut kept = 0;

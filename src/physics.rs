@@ -555,7 +555,8 @@ pub fn momentum<T, const D: usize, K, B, V>(
 
 /// Pass B with its energy terms: as [`momentum`], and for every fluid particle its
 /// heating rate `du/dt` (SPEC eq. 29, made pairwise consistent) and its
-/// [`WallPower`]. Entries for boundary particles are zero.
+/// [`WallPower`]. Entries for boundary particles are zero. `bounds` gets each
+/// chunk's [`StepBounds`] (one entry per list chunk).
 pub fn momentum_and_heating<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
@@ -563,6 +564,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
     dv: &mut [Vector<T, D>],
     du: &mut [T],
     wall_power: &mut [WallPower<T>],
+    bounds: &mut [StepBounds<T>],
 ) where
     T: Real,
     K: Kernel,
@@ -572,21 +574,25 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
     dv.par_chunks_mut(CHUNK)
         .zip(du.par_chunks_mut(CHUNK))
         .zip(wall_power.par_chunks_mut(CHUNK))
-        .zip(lists.par_iter())
+        .zip(lists.par_iter().zip(bounds.par_iter_mut()))
         .enumerate()
         .with_max_len(1)
-        .for_each(|(c, (((dv, du), power), list))| {
+        .for_each(|(c, (((dv, du), power), (list, bounds)))| {
+            let mut chunk = StepBounds::default();
             let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
             for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
                 (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
                     let (a, heat, _) =
                         pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.of(k));
+                    chunk.add_fluid(f, i, &a);
                     (a, heat.du, heat.walls)
                 } else {
+                    chunk.add_boundary(f, i);
                     (Vector::zeros(), T::zero(), WallPower::default())
                 };
             }
+            *bounds = chunk;
         });
 }
 
@@ -600,6 +606,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
 /// # Panics
 /// When `V` needs the strain rate: pass B would read strain rates pass A has not
 /// written yet.
+#[allow(clippy::too_many_arguments)]
 pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
@@ -608,6 +615,7 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
     dv: &mut [Vector<T, D>],
     du: &mut [T],
     wall_power: &mut [WallPower<T>],
+    bounds: &mut [StepBounds<T>],
 ) where
     T: Real,
     K: Kernel,
@@ -622,10 +630,11 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
         .zip(dv.par_chunks_mut(CHUNK))
         .zip(du.par_chunks_mut(CHUNK))
         .zip(wall_power.par_chunks_mut(CHUNK))
-        .zip(lists.par_iter())
+        .zip(lists.par_iter().zip(bounds.par_iter_mut()))
         .enumerate()
         .with_max_len(1)
-        .for_each(|(c, ((((drho, dv), du), power), list))| {
+        .for_each(|(c, ((((drho, dv), du), power), (list, bounds)))| {
+            let mut chunk = StepBounds::default();
             let outputs = drho
                 .iter_mut()
                 .zip(dv.iter_mut())
@@ -636,13 +645,67 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
                 (*drho_i, *dv_i, *du_i, *power_i) = if i < f.n_fluid {
                     let (a, heat, d) =
                         pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.of(k));
+                    chunk.add_fluid(f, i, &a);
                     (d, a, heat.du, heat.walls)
                 } else {
                     let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    chunk.add_boundary(f, i);
                     (d, Vector::zeros(), T::zero(), WallPower::default())
                 };
             }
+            *bounds = chunk;
         });
+}
+
+/// What the time-step limits need from a set of particles, gathered by pass B for
+/// each chunk of the lists (so that Δt needs no sweep of its own): the smallest
+/// fluid smoothing length, the largest signal speed `c + |v|` (boundary particles
+/// count with `|v| = 0`) and the largest fluid `|dv/dt|²`. Minima and maxima are
+/// exact, so the chunks combine to the same bits in any grouping.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepBounds<T> {
+    /// Smallest fluid `h` \[m\].
+    pub h_min: T,
+    /// Largest `c + |v|` \[m/s\].
+    pub signal: T,
+    /// Largest fluid `|dv/dt|²` \[m²/s⁴\].
+    pub acc2: T,
+}
+
+impl<T: Real> Default for StepBounds<T> {
+    /// The bounds of no particle: `h_min` the largest finite value, the others 0.
+    fn default() -> Self {
+        Self {
+            h_min: T::max_value().unwrap_or_else(|| T::lit(1e30)),
+            signal: T::zero(),
+            acc2: T::zero(),
+        }
+    }
+}
+
+impl<T: Real> StepBounds<T> {
+    /// Takes in fluid particle `i` with acceleration `dv`.
+    #[inline(always)]
+    pub fn add_fluid<const D: usize>(&mut self, f: &Fields<'_, T, D>, i: usize, dv: &Vector<T, D>) {
+        self.h_min = self.h_min.min(f.h[i]);
+        self.signal = self.signal.max(f.c[i] + f.v[i].norm());
+        self.acc2 = self.acc2.max(dv.norm_squared());
+    }
+
+    /// Takes in boundary particle `i`.
+    #[inline(always)]
+    pub fn add_boundary<const D: usize>(&mut self, f: &Fields<'_, T, D>, i: usize) {
+        self.signal = self.signal.max(f.c[i]);
+    }
+
+    /// The bounds of both sets.
+    pub fn merge(self, other: Self) -> Self {
+        Self {
+            h_min: self.h_min.min(other.h_min),
+            signal: self.signal.max(other.signal),
+            acc2: self.acc2.max(other.acc2),
+        }
+    }
 }
 
 /// What the walls give one fluid particle, per unit mass \[W/kg\], split the way the

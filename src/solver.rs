@@ -6,7 +6,7 @@ use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousSte
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity};
 use crate::particles::Particles;
-use crate::physics::{self, Fields, Physics, WallPower};
+use crate::physics::{self, Fields, Physics, StepBounds, WallPower};
 use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
@@ -224,6 +224,63 @@ fn divergence<T: Real, const D: usize>(
     None
 }
 
+/// A fault found by the divergence check: the particle's index and
+/// [`divergence`]'s (quantity, value, limit).
+type Fault = (usize, (&'static str, f64, &'static str));
+
+/// What the end-of-step update of one particle needs besides its own state.
+#[derive(Clone, Copy)]
+struct Settle<T: Real, const D: usize> {
+    eos: crate::eos::Tait<T>,
+    n_fluid: usize,
+    /// Surface particles are held at zero pressure.
+    zero_surface: bool,
+    container: Option<(Vector<T, D>, Vector<T, D>)>,
+    /// Check fluid particles for divergence and leaks.
+    check: bool,
+}
+
+/// One particle's share of [`Settle::apply`]: its state, read and written.
+struct Settling<'a, T, const D: usize> {
+    x: &'a Vector<T, D>,
+    v: &'a Vector<T, D>,
+    surface: bool,
+    rho: &'a mut T,
+    rho_half: &'a mut T,
+    pressure: &'a mut T,
+    sound: &'a mut T,
+    leaked: &'a mut bool,
+}
+
+impl<T: Real, const D: usize> Settle<T, D> {
+    /// Particle `i`'s pressure and sound speed from its density and, with `check`,
+    /// its divergence check: walls never pull (a boundary particle below ρ0 would
+    /// hold fluid to a receding wall, the lifted gate, by tension), a surface
+    /// particle is held at zero pressure, and a fluid particle outside the container
+    /// is marked leaked.
+    #[inline(always)]
+    fn apply(&self, i: usize, s: Settling<'_, T, D>) -> Option<Fault> {
+        let eos = &self.eos;
+        if i >= self.n_fluid && *s.rho < eos.rho0 {
+            *s.rho = eos.rho0;
+        }
+        if self.zero_surface && s.surface {
+            hold_at_zero_pressure(eos.rho0, s.rho, s.rho_half);
+        }
+        let b = eos.stiffness_at(s.x[1]);
+        (*s.pressure, *s.sound) = eos.pressure_and_sound_speed(*s.rho, b);
+        if !self.check || i >= self.n_fluid {
+            return None;
+        }
+        if let Some((lo, hi)) = &self.container {
+            if (0..D).any(|k| s.x[k] < lo[k] || s.x[k] > hi[k]) {
+                *s.leaked = true;
+            }
+        }
+        divergence(eos.rho0, *s.rho, s.v, s.x).map(|fault| (i, fault))
+    }
+}
+
 /// The rates of the global energy accounts from the per-particle wall power: a sum
 /// in particle order, the same on any number of threads.
 fn wall_rates<T: Real>(power: &[WallPower<T>], m: &[T], n_fluid: usize) -> [f64; 3] {
@@ -292,6 +349,10 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     order: Vec<u32>,
     done: Vec<bool>,
     wall_power: Vec<WallPower<T>>,
+    /// Per list chunk, from the latest pass B: what [`Solver::allowed_dt`] reads.
+    step_bounds: Vec<StepBounds<T>>,
+    /// The smallest fluid `h` after the surface treatment changed `h` behind pass B.
+    surface_h_min: Option<T>,
     /// Per fluid particle, from the latest drift: reflection work and wrap shift of
     /// the potential, per unit mass.
     events: Vec<[T; 2]>,
@@ -352,6 +413,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             order: Vec::new(),
             done: Vec::new(),
             wall_power: Vec::new(),
+            step_bounds: Vec::new(),
+            surface_h_min: None,
             events: Vec::new(),
             accounts: EnergyAccounts::default(),
             phase_times: PhaseTimes::default(),
@@ -396,15 +459,11 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// # Errors
     /// [`StepError::Diverged`], only with `check`.
     fn update_pressure_and_check(&mut self, check: bool) -> Result<(), StepError> {
-        let time = self.time;
-        let container = self.container;
-        let eos = self.physics.eos;
+        let settle = self.settle(check);
         let p = &mut self.particles;
-        let n_fluid = p.n_fluid;
-        let zero_surface = self.surface_active;
-        let (x, rho, pressure, sound) = (&p.x, &mut p.rho, &mut p.p, &mut p.c);
-        let (surface, rho_half) = (&p.surface, &mut p.rho_half);
-        let (v, leaked) = (&p.v, &mut p.leaked);
+        let (x, v, surface) = (&p.x, &p.v, &p.surface);
+        let (rho, rho_half, leaked) = (&mut p.rho, &mut p.rho_half, &mut p.leaked);
+        let (pressure, sound) = (&mut p.p, &mut p.c);
         let fault = self.par.install(|| {
             rho.par_iter_mut()
                 .zip(rho_half.par_iter_mut())
@@ -412,33 +471,40 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 .zip(sound.par_iter_mut())
                 .zip(leaked.par_iter_mut())
                 .enumerate()
-                .filter_map(|(i, ((((rho, rho_half), p_i), c_i), leaked))| {
-                    // Walls never pull: a boundary particle below ρ0 would hold fluid
-                    // to a receding wall (the lifted gate) by tension.
-                    if i >= n_fluid && *rho < eos.rho0 {
-                        *rho = eos.rho0;
-                    }
-                    if zero_surface && surface[i] {
-                        hold_at_zero_pressure(eos.rho0, rho, rho_half);
-                    }
-                    let b = eos.stiffness_at(x[i][1]);
-                    (*p_i, *c_i) = eos.pressure_and_sound_speed(*rho, b);
-                    if !check || i >= n_fluid {
-                        return None;
-                    }
-                    if let Some((lo, hi)) = &container {
-                        let x = &x[i];
-                        if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
-                            *leaked = true;
-                        }
-                    }
-                    divergence(eos.rho0, *rho, &v[i], &x[i]).map(|fault| (i, fault))
+                .filter_map(|(i, ((((rho, rho_half), pressure), sound), leaked))| {
+                    let state = Settling {
+                        x: &x[i],
+                        v: &v[i],
+                        surface: surface[i],
+                        rho,
+                        rho_half,
+                        pressure,
+                        sound,
+                        leaked,
+                    };
+                    settle.apply(i, state)
                 })
                 .min_by_key(|&(i, _)| i)
         });
+        self.fault_to_error(fault)
+    }
+
+    /// What [`Settle::apply`] needs from the solver.
+    fn settle(&self, check: bool) -> Settle<T, D> {
+        Settle {
+            eos: self.physics.eos,
+            n_fluid: self.particles.n_fluid,
+            zero_surface: self.surface_active,
+            container: self.container,
+            check,
+        }
+    }
+
+    /// The error of a fault found by the divergence check, at the current time.
+    fn fault_to_error(&self, fault: Option<Fault>) -> Result<(), StepError> {
         match fault {
             Some((i, (quantity, value, limit))) => Err(StepError::Diverged {
-                time,
+                time: self.time,
                 particle: self.particles.id[i],
                 quantity,
                 value,
@@ -498,17 +564,22 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         });
     }
 
-    /// `h = k h0` for fluid particles flagged as surface, `h0` for the others.
-    fn apply_surface_smoothing_lengths(&mut self) {
+    /// `h = k h0` for fluid particles flagged as surface, `h0` for the others;
+    /// returns the smallest of them.
+    fn apply_surface_smoothing_lengths(&mut self) -> T {
         let k = self.surface.h_factor;
         let p = &mut self.particles;
         let n_fluid = p.n_fluid;
         let (h, h0, surface) = (&mut p.h[..n_fluid], &p.h0, &p.surface);
         self.par.install(|| {
-            h.par_iter_mut().enumerate().for_each(|(i, h_i)| {
-                *h_i = if surface[i] { k * h0[i] } else { h0[i] };
-            });
-        });
+            h.par_iter_mut()
+                .enumerate()
+                .map(|(i, h_i)| {
+                    *h_i = if surface[i] { k * h0[i] } else { h0[i] };
+                    *h_i
+                })
+                .reduce(|| StepBounds::default().h_min, |a, b| a.min(b))
+        })
     }
 
     /// Fluid particles flagged as free surface at the latest detection (0 when
@@ -569,9 +640,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             Viscosity::Laplacian => self.rates::<Morris1997Laplacian>(),
             Viscosity::None => self.rates::<Inviscid>(),
         }
-        if self.surface_active {
-            self.apply_surface_smoothing_lengths();
-        }
+        // Pass B saw the smoothing lengths before this change.
+        self.surface_h_min = self
+            .surface_active
+            .then(|| self.apply_surface_smoothing_lengths());
         self.phase_times.forces += listed.elapsed();
         Ok(())
     }
@@ -761,6 +833,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let mut du = std::mem::take(&mut self.particles.du);
         let mut power = std::mem::take(&mut self.wall_power);
         power.resize(dv.len(), WallPower::default());
+        let mut bounds = std::mem::take(&mut self.step_bounds);
+        bounds.resize(self.neighbours.chunks.len(), StepBounds::default());
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             let f = self.fields();
@@ -773,6 +847,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     &mut dv,
                     &mut du,
                     &mut power,
+                    &mut bounds,
                 );
             } else {
                 physics::momentum_and_heating::<T, D, K, B, V>(
@@ -782,9 +857,11 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     &mut dv,
                     &mut du,
                     &mut power,
+                    &mut bounds,
                 );
             }
         });
+        self.step_bounds = bounds;
         if with_continuity {
             self.particles.drho = drho;
         }
@@ -794,36 +871,22 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.wall_power = power;
     }
 
-    /// The time step allowed by the current state, and the limit that set it.
+    /// The time step allowed by the state of the latest [`Self::evaluate_rates`],
+    /// and the limit that set it: `C h_min / max (c + |v|)` (every particle, walls at
+    /// rest), the viscous `0.125 h_min²/ν` (explicit viscosity only) and the force
+    /// `0.25 sqrt(h_min / max |dv/dt|)`, with `h_min` and `dv/dt` over the fluid and
+    /// `h` as the surface treatment left it. Pass B gathers these bounds chunk by
+    /// chunk, so this reads a few dozen values.
     pub fn allowed_dt(&self) -> (T, StepLimit) {
         if let Some(dt) = self.stepping.fixed {
             return (dt, StepLimit::Fixed);
         }
-        let p = &self.particles;
-        let n_fluid = p.n_fluid;
-        let big = T::max_value().unwrap_or_else(|| T::lit(1e30));
-        let (h_min, signal, acc) = self.par.install(|| {
-            (0..p.len())
-                .into_par_iter()
-                .map(|i| {
-                    let speed = if i < n_fluid {
-                        p.v[i].norm()
-                    } else {
-                        T::zero()
-                    };
-                    let acc = if i < n_fluid {
-                        p.dv[i].norm()
-                    } else {
-                        T::zero()
-                    };
-                    let h = if i < n_fluid { p.h[i] } else { big };
-                    (h, p.c[i] + speed, acc)
-                })
-                .reduce(
-                    || (big, T::zero(), T::zero()),
-                    |a, b| (a.0.min(b.0), a.1.max(b.1), a.2.max(b.2)),
-                )
-        });
+        let bounds = self
+            .step_bounds
+            .iter()
+            .fold(StepBounds::default(), |a, &b| a.merge(b));
+        let h_min = self.surface_h_min.unwrap_or(bounds.h_min);
+        let (signal, acc) = (bounds.signal, bounds.acc2.sqrt());
         let mut dt = (self.stepping.cfl * h_min / signal, StepLimit::Courant);
         let nu = self.physics.mu / self.physics.eos.rho0;
         if nu > T::zero() && !self.implicit_viscosity() {
@@ -889,10 +952,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         if self.implicit_viscosity() {
             self.implicit_kick(dt)?;
         }
-        self.advance(dt);
+        let fault = self.advance(dt);
         self.time += dt.to_f64();
         self.steps += 1;
-        let checked = self.update_pressure_and_check(true);
+        let checked = self.fault_to_error(fault);
         self.phase_times.integration += integrating.elapsed();
         checked
     }
@@ -912,7 +975,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         })
     }
 
-    fn advance(&mut self, dt: T) {
+    /// The corrector and predictor of [`Self::step`], the equation of state and the
+    /// divergence check, in one sweep; returns the first fault in storage order.
+    fn advance(&mut self, dt: T) -> Option<Fault> {
         let half = T::lit(0.5);
         let kick = (self.dt_prev + dt) * half;
         let predict = dt * half;
@@ -925,6 +990,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             a.half[k] += a.rate[k] * kick.to_f64();
             a.now[k] = a.half[k] + a.rate[k] * predict.to_f64();
         }
+        let settle = self.settle(true);
         let Self {
             particles: p,
             walls,
@@ -941,20 +1007,25 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let walls = &*walls;
         let periodic = &*periodic;
         let force = physics.body_force;
-        // One parallel sweep over every particle's state (three would wake the pool
-        // three times).
+        // One parallel sweep over every particle's state (one per quantity would wake
+        // the pool each time, and read the state again).
         let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
         let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
         let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
-        par.install(|| {
+        let (pressure, sound, leaked, surface) = (&mut p.p, &mut p.c, &mut p.leaked, &p.surface);
+        let fault = par.install(|| {
             x.par_iter_mut()
                 .zip(v.par_iter_mut())
                 .zip(v_half.par_iter_mut())
                 .zip(events.par_iter_mut())
                 .zip(rho.par_iter_mut().zip(rho_half.par_iter_mut()))
                 .zip(u.par_iter_mut().zip(u_half.par_iter_mut()))
+                .zip(pressure.par_iter_mut().zip(sound.par_iter_mut()))
+                .zip(leaked.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (((((x, v), vh), event), (rho, rh)), (u, uh)))| {
+                .filter_map(|(i, item)| {
+                    let ((((((x, v), vh), event), (rho, rh)), (u, uh)), (pressure, sound)) = item.0;
+                    let leaked = item.1;
                     *rh += drho[i] * kick;
                     *rho = *rh + drho[i] * predict;
                     *uh += du[i] * kick;
@@ -985,7 +1056,19 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         *x += *v * dt;
                         periodic.wrap(x);
                     }
-                });
+                    let state = Settling {
+                        x,
+                        v,
+                        surface: surface[i],
+                        rho,
+                        rho_half: rh,
+                        pressure,
+                        sound,
+                        leaked,
+                    };
+                    settle.apply(i, state)
+                })
+                .min_by_key(|&(i, _)| i)
         });
         if track {
             let a = &mut self.accounts;
@@ -995,6 +1078,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 a.potential_offset += m * e[1].to_f64();
             }
         }
+        fault
     }
 
     /// Fluid particles that have ever left the container.
