@@ -444,34 +444,23 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| f(self))
     }
 
-    /// The equation of state for every particle (no check, so it cannot fail).
+    /// The equation of state for every particle, without the divergence check (which
+    /// runs inside the step's update sweep, [`Self::advance`]): for the initial state
+    /// and when the surface treatment is switched off.
     fn update_pressure(&mut self) {
-        let unchecked = self.update_pressure_and_check(false);
-        debug_assert!(unchecked.is_ok());
-    }
-
-    /// The equation of state for every particle and, with `check`, the divergence
-    /// check of every fluid particle in the same sweep (one parallel region, not
-    /// two): a non-finite or out-of-range density, a non-finite velocity or position
-    /// stops the run with the first such particle in storage order, whatever the
-    /// thread count; a fluid particle outside the container is marked leaked.
-    ///
-    /// # Errors
-    /// [`StepError::Diverged`], only with `check`.
-    fn update_pressure_and_check(&mut self, check: bool) -> Result<(), StepError> {
-        let settle = self.settle(check);
+        let settle = self.settle(false);
         let p = &mut self.particles;
         let (x, v, surface) = (&p.x, &p.v, &p.surface);
         let (rho, rho_half, leaked) = (&mut p.rho, &mut p.rho_half, &mut p.leaked);
         let (pressure, sound) = (&mut p.p, &mut p.c);
-        let fault = self.par.install(|| {
+        self.par.install(|| {
             rho.par_iter_mut()
                 .zip(rho_half.par_iter_mut())
                 .zip(pressure.par_iter_mut())
                 .zip(sound.par_iter_mut())
                 .zip(leaked.par_iter_mut())
                 .enumerate()
-                .filter_map(|(i, ((((rho, rho_half), pressure), sound), leaked))| {
+                .for_each(|(i, ((((rho, rho_half), pressure), sound), leaked))| {
                     let state = Settling {
                         x: &x[i],
                         v: &v[i],
@@ -482,11 +471,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         sound,
                         leaked,
                     };
-                    settle.apply(i, state)
-                })
-                .min_by_key(|&(i, _)| i)
+                    let unchecked = settle.apply(i, state);
+                    debug_assert!(unchecked.is_none());
+                });
         });
-        self.fault_to_error(fault)
     }
 
     /// What [`Settle::apply`] needs from the solver.
@@ -976,7 +964,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     }
 
     /// The corrector and predictor of [`Self::step`], the equation of state and the
-    /// divergence check, in one sweep; returns the first fault in storage order.
+    /// divergence check, in one sweep (one parallel region, one read of the state).
+    /// Returns the first fluid particle in storage order, whatever the thread count,
+    /// with a non-finite or out-of-range density or a non-finite velocity or
+    /// position; fluid particles outside the container are marked leaked.
     fn advance(&mut self, dt: T) -> Option<Fault> {
         let half = T::lit(0.5);
         let kick = (self.dt_prev + dt) * half;
