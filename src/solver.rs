@@ -236,48 +236,52 @@ struct Settle<T: Real, const D: usize> {
     /// Surface particles are held at zero pressure.
     zero_surface: bool,
     container: Option<(Vector<T, D>, Vector<T, D>)>,
-    /// Check fluid particles for divergence and leaks.
-    check: bool,
-}
-
-/// One particle's share of [`Settle::apply`]: its state, read and written.
-struct Settling<'a, T, const D: usize> {
-    x: &'a Vector<T, D>,
-    v: &'a Vector<T, D>,
-    surface: bool,
-    rho: &'a mut T,
-    rho_half: &'a mut T,
-    pressure: &'a mut T,
-    sound: &'a mut T,
-    leaked: &'a mut bool,
 }
 
 impl<T: Real, const D: usize> Settle<T, D> {
-    /// Particle `i`'s pressure and sound speed from its density and, with `check`,
-    /// its divergence check: walls never pull (a boundary particle below ρ0 would
-    /// hold fluid to a receding wall, the lifted gate, by tension), a surface
-    /// particle is held at zero pressure, and a fluid particle outside the container
-    /// is marked leaked.
+    /// Particle `i`'s pressure and sound speed from its density at position `x`:
+    /// walls never pull (a boundary particle below ρ0 would hold fluid to a
+    /// receding wall, the lifted gate, by tension), and a `surface` particle is held
+    /// at zero pressure.
     #[inline(always)]
-    fn apply(&self, i: usize, s: Settling<'_, T, D>) -> Option<Fault> {
+    fn pressure(
+        &self,
+        i: usize,
+        x: &Vector<T, D>,
+        surface: bool,
+        rho: &mut T,
+        rho_half: &mut T,
+    ) -> (T, T) {
         let eos = &self.eos;
-        if i >= self.n_fluid && *s.rho < eos.rho0 {
-            *s.rho = eos.rho0;
+        if i >= self.n_fluid && *rho < eos.rho0 {
+            *rho = eos.rho0;
         }
-        if self.zero_surface && s.surface {
-            hold_at_zero_pressure(eos.rho0, s.rho, s.rho_half);
+        if self.zero_surface && surface {
+            hold_at_zero_pressure(eos.rho0, rho, rho_half);
         }
-        let b = eos.stiffness_at(s.x[1]);
-        (*s.pressure, *s.sound) = eos.pressure_and_sound_speed(*s.rho, b);
-        if !self.check || i >= self.n_fluid {
+        eos.pressure_and_sound_speed(*rho, eos.stiffness_at(x[1]))
+    }
+
+    /// The divergence check of particle `i` (fluid only; [`divergence`]), which
+    /// also marks a fluid particle outside the container as leaked.
+    #[inline(always)]
+    fn check(
+        &self,
+        i: usize,
+        x: &Vector<T, D>,
+        v: &Vector<T, D>,
+        rho: T,
+        leaked: &mut bool,
+    ) -> Option<Fault> {
+        if i >= self.n_fluid {
             return None;
         }
         if let Some((lo, hi)) = &self.container {
-            if (0..D).any(|k| s.x[k] < lo[k] || s.x[k] > hi[k]) {
-                *s.leaked = true;
+            if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
+                *leaked = true;
             }
         }
-        divergence(eos.rho0, *s.rho, s.v, s.x).map(|fault| (i, fault))
+        divergence(self.eos.rho0, rho, v, x).map(|fault| (i, fault))
     }
 }
 
@@ -448,43 +452,29 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// runs inside the step's update sweep, [`Self::advance`]): for the initial state
     /// and when the surface treatment is switched off.
     fn update_pressure(&mut self) {
-        let settle = self.settle(false);
+        let settle = self.settle();
         let p = &mut self.particles;
-        let (x, v, surface) = (&p.x, &p.v, &p.surface);
-        let (rho, rho_half, leaked) = (&mut p.rho, &mut p.rho_half, &mut p.leaked);
-        let (pressure, sound) = (&mut p.p, &mut p.c);
+        let (x, surface) = (&p.x, &p.surface);
+        let (rho, rho_half, pressure, sound) = (&mut p.rho, &mut p.rho_half, &mut p.p, &mut p.c);
         self.par.install(|| {
             rho.par_iter_mut()
                 .zip(rho_half.par_iter_mut())
                 .zip(pressure.par_iter_mut())
                 .zip(sound.par_iter_mut())
-                .zip(leaked.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, ((((rho, rho_half), pressure), sound), leaked))| {
-                    let state = Settling {
-                        x: &x[i],
-                        v: &v[i],
-                        surface: surface[i],
-                        rho,
-                        rho_half,
-                        pressure,
-                        sound,
-                        leaked,
-                    };
-                    let unchecked = settle.apply(i, state);
-                    debug_assert!(unchecked.is_none());
+                .for_each(|(i, (((rho, rho_half), p_i), c_i))| {
+                    (*p_i, *c_i) = settle.pressure(i, &x[i], surface[i], rho, rho_half);
                 });
         });
     }
 
-    /// What [`Settle::apply`] needs from the solver.
-    fn settle(&self, check: bool) -> Settle<T, D> {
+    /// What [`Settle`] needs from the solver.
+    fn settle(&self) -> Settle<T, D> {
         Settle {
             eos: self.physics.eos,
             n_fluid: self.particles.n_fluid,
             zero_surface: self.surface_active,
             container: self.container,
-            check,
         }
     }
 
@@ -981,7 +971,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             a.half[k] += a.rate[k] * kick.to_f64();
             a.now[k] = a.half[k] + a.rate[k] * predict.to_f64();
         }
-        let settle = self.settle(true);
+        let settle = self.settle();
         let Self {
             particles: p,
             walls,
@@ -1047,17 +1037,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                         *x += *v * dt;
                         periodic.wrap(x);
                     }
-                    let state = Settling {
-                        x,
-                        v,
-                        surface: surface[i],
-                        rho,
-                        rho_half: rh,
-                        pressure,
-                        sound,
-                        leaked,
-                    };
-                    settle.apply(i, state)
+                    (*pressure, *sound) = settle.pressure(i, x, surface[i], rho, rh);
+                    settle.check(i, x, v, *rho, leaked)
                 })
                 .min_by_key(|&(i, _)| i)
         });
