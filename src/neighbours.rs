@@ -217,7 +217,17 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         periodic: &Periodicity<T, D>,
     ) -> Result<(), GridError> {
         let mut chunks = std::mem::take(&mut self.chunks);
-        let built = self.build(x, h, n_fluid, support, T::zero(), periodic, &mut chunks);
+        let h_range = smoothing_length_range(h);
+        let built = self.build(
+            x,
+            h,
+            h_range,
+            n_fluid,
+            support,
+            T::zero(),
+            periodic,
+            &mut chunks,
+        );
         self.chunks = chunks;
         // Lists without a skin are current only for these positions.
         self.built_x.clear();
@@ -255,12 +265,19 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         }
         let current = self.is_current(x, h, n_fluid, support, periodic);
         if !current {
-            let h_min = h
-                .iter()
-                .fold(T::max_value().unwrap_or(T::lit(1e30)), |a, &b| a.min(b));
-            let skin = skin_factor * support * h_min;
+            let h_range = smoothing_length_range(h);
+            let skin = skin_factor * support * h_range.0;
             let mut candidates = std::mem::take(&mut self.candidates);
-            let built = self.build(x, h, n_fluid, support, skin, periodic, &mut candidates);
+            let built = self.build(
+                x,
+                h,
+                h_range,
+                n_fluid,
+                support,
+                skin,
+                periodic,
+                &mut candidates,
+            );
             self.candidates = candidates;
             match built {
                 Ok(()) => {}
@@ -356,12 +373,13 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     }
 
     /// Builds the grid and writes into `lists` every pair within
-    /// `support · h_ij + skin`.
+    /// `support · h_ij + skin`; `h_range` is [`smoothing_length_range`] of `h`.
     #[allow(clippy::too_many_arguments)]
     fn build(
         &mut self,
         x: &[Vector<T, D>],
         h: &[T],
+        (h_min, h_max): (T, T),
         n_fluid: usize,
         support: T,
         skin: T,
@@ -369,8 +387,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         lists: &mut Vec<ChunkNeighbours>,
     ) -> Result<(), GridError> {
         let n = x.len();
-        let h_max = h.iter().fold(T::zero(), |a, &b| a.max(b));
-        let h_min = h.iter().fold(h_max, |a, &b| a.min(b));
         self.uniform_h = (h_min == h_max).then_some(h_max);
         self.h_max = h_max;
         // Cells sized for the smallest particles (at most three of them per reach of
@@ -764,6 +780,16 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     }
 }
 
+/// The smallest and the largest smoothing length (both 0 for no particles), in one
+/// sweep. NaN entries are skipped, as `max` and `min` skip them.
+fn smoothing_length_range<T: Real>(h: &[T]) -> (T, T) {
+    let big = T::max_value().unwrap_or_else(|| T::lit(1e30));
+    let (lo, hi) = h
+        .iter()
+        .fold((big, T::zero()), |(lo, hi), &b| (lo.min(b), hi.max(b)));
+    (lo.min(hi), hi)
+}
+
 /// Appends to `out` the candidates `ids[k]` for which `keep(k, &xs[k])` holds.
 ///
 /// Every candidate is written and the cursor advanced only for a kept one: about a
@@ -993,6 +1019,15 @@ mod tests {
         kept_lists_match_fresh_lists::<2>(1.0, &[]);
         kept_lists_match_fresh_lists::<2>(2.0, &[0]);
         kept_lists_match_fresh_lists::<3>(1.0, &[0, 1]);
+    }
+
+    #[test]
+    fn smoothing_length_range_is_min_and_max() {
+        assert_eq!(smoothing_length_range::<f64>(&[]), (0.0, 0.0));
+        assert_eq!(smoothing_length_range(&[0.3, 0.1, 0.2]), (0.1, 0.3));
+        assert_eq!(smoothing_length_range(&[0.3, f64::NAN, 0.2]), (0.2, 0.3));
+        assert_eq!(smoothing_length_range(&[f64::NAN]), (0.0, 0.0));
+        assert_eq!(smoothing_length_range(&[2.5f32]), (2.5, 2.5));
     }
 
     #[test]
