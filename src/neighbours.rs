@@ -447,7 +447,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 position: x[i].iter().map(|c| c.to_f64()).collect(),
             });
         }
-        let big = T::max_value().unwrap_or_else(|| T::lit(1e30));
+        let big = T::MAX;
         // Minima and maxima are exact in any order, so the reduction is reproducible.
         let (lo, hi) = x
             .par_chunks(CHUNK)
@@ -783,10 +783,9 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
 /// The smallest and the largest smoothing length (both 0 for no particles), in one
 /// sweep. NaN entries are skipped, as `max` and `min` skip them.
 fn smoothing_length_range<T: Real>(h: &[T]) -> (T, T) {
-    let big = T::max_value().unwrap_or_else(|| T::lit(1e30));
     let (lo, hi) = h
         .iter()
-        .fold((big, T::zero()), |(lo, hi), &b| (lo.min(b), hi.max(b)));
+        .fold((T::MAX, T::zero()), |(lo, hi), &b| (lo.min(b), hi.max(b)));
     (lo.min(hi), hi)
 }
 

@@ -676,7 +676,7 @@ impl<T: Real> Default for StepBounds<T> {
     /// The bounds of no particle: `h_min` the largest finite value, the others 0.
     fn default() -> Self {
         Self {
-            h_min: T::max_value().unwrap_or_else(|| T::lit(1e30)),
+            h_min: T::MAX,
             signal: T::zero(),
             acc2: T::zero(),
         }

@@ -22,6 +22,8 @@ pub trait Real:
     const NAME: &'static str;
     /// Machine epsilon.
     const EPSILON: Self;
+    /// The largest finite value: the start of a running minimum.
+    const MAX: Self;
 
     /// A literal or any `f64` value, rounded to this precision.
     fn lit(x: f64) -> Self;
@@ -49,6 +51,7 @@ pub trait Real:
 impl Real for f32 {
     const NAME: &'static str = "f32";
     const EPSILON: Self = f32::EPSILON;
+    const MAX: Self = f32::MAX;
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x as f32
@@ -78,6 +81,7 @@ impl Real for f32 {
 impl Real for f64 {
     const NAME: &'static str = "f64";
     const EPSILON: Self = f64::EPSILON;
+    const MAX: Self = f64::MAX;
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x

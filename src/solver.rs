@@ -556,7 +556,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     *h_i = if surface[i] { k * h0[i] } else { h0[i] };
                     *h_i
                 })
-                .reduce(|| StepBounds::default().h_min, |a, b| a.min(b))
+                .reduce(|| T::MAX, |a, b| a.min(b))
         })
     }
 

@@ -46,7 +46,7 @@ impl<T: Real, const D: usize> Wall<T, D> {
 
     /// Depth of a point inside the box: distance to the nearest face (0 outside).
     pub fn depth(&self, x: &Vector<T, D>) -> T {
-        let mut depth = T::max_value().unwrap_or_else(|| T::lit(1e30));
+        let mut depth = T::MAX;
         for k in 0..D {
             let inside = (x[k] - self.lo[k]).min(self.hi[k] - x[k]);
             depth = depth.min(inside);
@@ -72,7 +72,7 @@ impl<T: Real, const D: usize> Wall<T, D> {
         if !self.contains(x) {
             return false;
         }
-        let mut best = (T::max_value().unwrap_or_else(|| T::lit(1e30)), 0, false);
+        let mut best = (T::MAX, 0, false);
         for k in 0..D {
             let below = x[k] - self.lo[k];
             let above = self.hi[k] - x[k];
