@@ -106,7 +106,7 @@ pub struct Fields<'a, T: Real, const D: usize> {
     pub walls: &'a [Wall<T, D>],
     /// Periodic axes.
     pub periodic: &'a Periodicity<T, D>,
-    /// Evaluate pass B's fluid pairs of equal `h` in vector lanes where the operator
+    /// Evaluate the passes' fluid–fluid pairs in vector lanes where the operator
     /// allows it (the default); `false` takes the per-pair path for every pair, for
     /// comparisons. The two agree to round-off.
     pub lanes: bool,
@@ -206,6 +206,44 @@ impl<T: Real, const D: usize, K: Kernel> PairKernels<T, D, K> {
             self.other = K::at::<T, D>(h_ij);
         }
         &self.other
+    }
+}
+
+/// The kernel of the lane batch that takes particle `i`'s fluid neighbours of another
+/// smoothing length than `h_i`: that of `h_ij = (h_i + h_j)/2` for the latest such
+/// `h_j`. Smoothing lengths take few values (`h0` and the enlarged surface `k h0`), so
+/// the kernel seldom changes within one particle's list; when it does, the batch is
+/// flushed first. Pairs that would take it are `h_j ≠ h_i`, about an eighth of the
+/// fluid pairs of the default dam break.
+struct OtherSmoothing<T, const D: usize, K> {
+    h_j: T,
+    h_ij: T,
+    kernel: KernelAt<T, D, K>,
+}
+
+impl<T: Real, const D: usize, K: Kernel> OtherSmoothing<T, D, K> {
+    /// No other `h_j` yet: `h_j = h_i`, which never asks for a switch.
+    fn new(h_i: T, kernel: KernelAt<T, D, K>) -> Self {
+        Self {
+            h_j: h_i,
+            h_ij: h_i,
+            kernel,
+        }
+    }
+
+    /// Whether `h_j` differs from the batch's; if so the caller flushes the batch and
+    /// then calls [`Self::switch`].
+    #[inline(always)]
+    fn differs(&self, h_j: T) -> bool {
+        h_j != self.h_j
+    }
+
+    /// Takes the kernel of `h_ij = (h_i + h_j)/2`.
+    #[inline(never)]
+    fn switch(&mut self, h_i: T, h_j: T) {
+        self.h_j = h_j;
+        self.h_ij = (h_i + h_j) * T::lit(0.5);
+        self.kernel = K::at::<T, D>(self.h_ij);
     }
 }
 
@@ -375,6 +413,14 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
         }
     }
 
+    /// Adds neighbour `j`; true when the batch is full.
+    #[inline(always)]
+    fn push(&mut self, j: usize) -> bool {
+        self.j[self.len] = j;
+        self.len += 1;
+        self.len == LANES
+    }
+
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn flush<K: Kernel>(
@@ -435,16 +481,33 @@ where
     let mut grad_v = Tensor::<T, D>::zeros();
     let f = &f.resliced();
     let batched = f.lanes && fluid_i;
+    let strain = V::NEEDS_STRAIN;
+    // Fluid neighbours of i's own h in `lanes`, of another h in `other_lanes`.
     let mut lanes = StrainLanes::<T, D>::new();
+    let mut other_lanes = StrainLanes::<T, D>::new();
     let lane_kernel = K::at::<T, D>(h_i);
-    let coincident = h_i * T::lit(1e-9);
+    let mut other = OtherSmoothing::new(h_i, lane_kernel);
+    let coincident = |h: T| h * T::lit(1e-9);
     for &j in neighbours {
         let j = j as usize;
-        if batched && j < f.n_fluid && f.h[j] == h_i {
-            lanes.j[lanes.len] = j;
-            lanes.len += 1;
-            if lanes.len == LANES {
-                lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident, V::NEEDS_STRAIN);
+        if batched && j < f.n_fluid {
+            let h_j = f.h[j];
+            if h_j == h_i {
+                if lanes.push(j) {
+                    lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
+                }
+                continue;
+            }
+            if other.differs(h_j) {
+                if other_lanes.len > 0 {
+                    let eps = coincident(other.h_ij);
+                    other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
+                }
+                other.switch(h_i, h_j);
+            }
+            if other_lanes.push(j) {
+                let eps = coincident(other.h_ij);
+                other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
             }
             continue;
         }
@@ -473,13 +536,19 @@ where
     }
     if batched {
         if lanes.len > 0 {
-            lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident, V::NEEDS_STRAIN);
+            lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
+        }
+        if other_lanes.len > 0 {
+            let eps = coincident(other.h_ij);
+            other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
         }
         let sum = |v: &[T; LANES]| v.iter().fold(T::zero(), |a, &b| a + b);
-        drho += sum(&lanes.drho);
-        for a in 0..D {
-            for b in 0..D {
-                grad_v[(a, b)] += sum(&lanes.grad_v[a][b]);
+        for batch in [&lanes, &other_lanes] {
+            drho += sum(&batch.drho);
+            for a in 0..D {
+                for b in 0..D {
+                    grad_v[(a, b)] += sum(&batch.grad_v[a][b]);
+                }
             }
         }
     }
@@ -773,7 +842,9 @@ struct FluidLanes<T, const D: usize> {
     du: [T; LANES],
 }
 
-/// What every pair of particle `i` shares in [`FluidLanes`].
+/// What every pair of particle `i` shares in [`FluidLanes`]; `h`, `coincident` and
+/// `softening` are those of `h_ij`.
+#[derive(Clone, Copy)]
 struct LaneConstants<T, const D: usize> {
     i: usize,
     stress: Tensor<T, D>,
@@ -800,6 +871,14 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
             acc: [zero; D],
             du: zero,
         }
+    }
+
+    /// Adds neighbour `j`; true when the batch is full.
+    #[inline(always)]
+    fn push(&mut self, j: usize) -> bool {
+        self.j[self.len] = j;
+        self.len += 1;
+        self.len == LANES
     }
 
     /// Adds the batch's pair terms to the lane sums and empties it; with `tensor`
@@ -919,11 +998,14 @@ where
     // as pass A sums it when both batch the same pairs; unused otherwise (the lanes
     // still add it: one multiply-add per pair).
     let mut drho = T::zero();
-    // Without viscous terms or with the stress tensor, fluid neighbours of equal h go
-    // through `FluidLanes`.
+    // Without viscous terms or with the stress tensor, fluid neighbours go through
+    // `FluidLanes`: those of i's own h in `lanes`, those of another h in `other_lanes`.
     let batched = f.lanes && !V::NEEDS_VELOCITY;
+    let tensor = V::NEEDS_STRAIN;
     let mut lanes = FluidLanes::<T, D>::new();
+    let mut other_lanes = FluidLanes::<T, D>::new();
     let lane_kernel = K::at::<T, D>(h_i);
+    let mut other = OtherSmoothing::new(h_i, lane_kernel);
     let lane_constants = LaneConstants {
         i,
         stress: *stress_i,
@@ -939,13 +1021,29 @@ where
         alpha: av.alpha,
         beta: av.beta,
     };
+    let mut other_constants = lane_constants;
     for &j in neighbours {
         let j = j as usize;
-        if batched && j < f.n_fluid && f.h[j] == h_i {
-            lanes.j[lanes.len] = j;
-            lanes.len += 1;
-            if lanes.len == LANES {
-                lanes.flush(f, &lane_kernel, &lane_constants, V::NEEDS_STRAIN);
+        if batched && j < f.n_fluid {
+            let h_j = f.h[j];
+            if h_j == h_i {
+                if lanes.push(j) {
+                    lanes.flush(f, &lane_kernel, &lane_constants, tensor);
+                }
+                continue;
+            }
+            if other.differs(h_j) {
+                if other_lanes.len > 0 {
+                    other_lanes.flush(f, &other.kernel, &other_constants, tensor);
+                }
+                other.switch(h_i, h_j);
+                let h_ij = other.h_ij;
+                other_constants.h = h_ij;
+                other_constants.coincident = h_ij * T::lit(1e-9);
+                other_constants.softening = epsilon2 * h_ij * h_ij;
+            }
+            if other_lanes.push(j) {
+                other_lanes.flush(f, &other.kernel, &other_constants, tensor);
             }
             continue;
         }
@@ -1022,12 +1120,17 @@ where
     }
     if batched {
         if lanes.len > 0 {
-            lanes.flush(f, &lane_kernel, &lane_constants, V::NEEDS_STRAIN);
+            lanes.flush(f, &lane_kernel, &lane_constants, tensor);
         }
-        let (lane_drho, lane_acc, lane_du) = lanes.totals();
-        drho += lane_drho;
-        acc += lane_acc;
-        heat.du += lane_du;
+        if other_lanes.len > 0 {
+            other_lanes.flush(f, &other.kernel, &other_constants, tensor);
+        }
+        for batch in [&lanes, &other_lanes] {
+            let (lane_drho, lane_acc, lane_du) = batch.totals();
+            drho += lane_drho;
+            acc += lane_acc;
+            heat.du += lane_du;
+        }
     }
     (acc + phys.body_force, heat, drho)
 }

@@ -333,7 +333,7 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// (0: the grid is built every step); see [`Neighbours::update`]. The particles
     /// are reordered only at a build.
     pub neighbour_skin: T,
-    /// Pass B evaluates fluid pairs of equal `h` in vector lanes (see
+    /// The pair passes evaluate fluid–fluid pairs in vector lanes (see
     /// [`Fields::lanes`]); on by default, off only for comparisons.
     pub pair_lanes: bool,
     reordered_at: u64,

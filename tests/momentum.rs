@@ -173,14 +173,27 @@ fn periodic_box_3d_f32_inviscid_conserves_momentum() {
     );
 }
 
-/// Pass B's batched path (fluid pairs of equal h in vector lanes) against its
-/// per-pair path (`pair_lanes = false`): from one state, with pressure, artificial
-/// viscosity and (for the tensor) viscous stress acting, the density rates,
-/// accelerations and heating rates agree to round-off.
-fn batched_rates_match_per_pair<const D: usize>(n: usize, viscosity: Viscosity) {
+/// The batched paths of passes A and B (fluid pairs in vector lanes, one batch for
+/// the pairs of `i`'s own h and one for those of another h) against their per-pair
+/// paths (`pair_lanes = false`): from one state, with pressure, artificial viscosity
+/// and (for the tensor) viscous stress acting, the density rates, accelerations and
+/// heating rates agree to round-off. With `enlarge`, every third particle's h is
+/// enlarged 1.5 times (as the surface treatment does) and every seventh 1.25 times, so
+/// that particles meet neighbours of two other smoothing lengths and the second
+/// batch switches kernels.
+fn batched_rates_match_per_pair<const D: usize>(n: usize, viscosity: Viscosity, enlarge: bool) {
     let mut batched = periodic_box::<f64, D>(n, viscosity);
     for _ in 0..30 {
         batched.step(f64::INFINITY).expect("the box steps");
+    }
+    if enlarge {
+        for (i, h) in batched.particles.h.iter_mut().enumerate() {
+            if i % 7 == 0 {
+                *h *= 1.25;
+            } else if i % 3 == 0 {
+                *h *= 1.5;
+            }
+        }
     }
     let mut per_pair = periodic_box::<f64, D>(n, viscosity);
     per_pair.pair_lanes = false;
@@ -201,7 +214,10 @@ fn batched_rates_match_per_pair<const D: usize>(n: usize, viscosity: Viscosity) 
     let dv = (0..D)
         .map(|k| worst(&|i| a.dv[i][k], &|i| b.dv[i][k]))
         .fold(0.0, f64::max);
-    println!("{D}-D {viscosity:?}, batched vs per pair: drho {drho:.1e}, dv {dv:.1e}, du {du:.1e}");
+    println!(
+        "{D}-D {viscosity:?} (enlarged h: {enlarge}), batched vs per pair: \
+         drho {drho:.1e}, dv {dv:.1e}, du {du:.1e}"
+    );
     for (name, e) in [("drho/dt", drho), ("dv/dt", dv), ("du/dt", du)] {
         assert!(e <= 1e-12, "{name} differs by {e:e} of its largest value");
     }
@@ -210,7 +226,16 @@ fn batched_rates_match_per_pair<const D: usize>(n: usize, viscosity: Viscosity) 
 #[test]
 fn batched_rates_match_per_pair_rates() {
     for viscosity in [Viscosity::None, Viscosity::Tensor] {
-        batched_rates_match_per_pair::<2>(20, viscosity);
-        batched_rates_match_per_pair::<3>(8, viscosity);
+        batched_rates_match_per_pair::<2>(20, viscosity, false);
+        batched_rates_match_per_pair::<3>(8, viscosity, false);
+    }
+}
+
+#[test]
+fn batched_rates_match_per_pair_rates_with_unequal_smoothing_lengths() {
+    for viscosity in [Viscosity::None, Viscosity::Tensor] {
+        batched_rates_match_per_pair::<2>(20, viscosity, true);
+        // 14³: the grid needs three enlarged reaches across the period.
+        batched_rates_match_per_pair::<3>(14, viscosity, true);
     }
 }
