@@ -392,9 +392,10 @@ fn lane_geometry<T: Real, const D: usize, K: Kernel>(
     geo
 }
 
-/// Pass A's fluid neighbours of a fluid particle `i` with `i`'s own smoothing
-/// length, batched [`LANES`] at a time as in [`FluidLanes`]: the density rate and
-/// the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`. Unused lanes hold `i` itself.
+/// Pass A's fluid neighbours of a fluid particle `i` of one smoothing length `h_ij`
+/// (`i`'s own, or that of [`OtherSmoothing`]), batched [`LANES`] at a time as in
+/// [`FluidLanes`]: the density rate and the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`.
+/// Unused lanes hold `i` itself.
 struct StrainLanes<T, const D: usize> {
     len: usize,
     j: [usize; LANES],
@@ -826,13 +827,14 @@ impl<T: Real> Heating<T> {
     }
 }
 
-/// Pairs per batch of the inviscid fluid–fluid path of pass B.
+/// Pairs per batch of the fluid–fluid lane paths of passes A and B.
 const LANES: usize = 4;
 
-/// Fluid neighbours of particle `i` with `i`'s own smoothing length, batched
-/// [`LANES`] at a time: each batch's data is loaded into per-lane values and the pair
-/// terms (square root and divisions included) run as vector instructions. Unused
-/// lanes hold `i` itself, a coincident pair, which adds exact zeros.
+/// Fluid neighbours of particle `i` of one smoothing length `h_ij` (`i`'s own, or
+/// that of [`OtherSmoothing`]), batched [`LANES`] at a time: each batch's data is
+/// loaded into per-lane values and the pair terms (square root and divisions
+/// included) run as vector instructions. Unused lanes hold `i` itself, a coincident
+/// pair, which adds exact zeros.
 struct FluidLanes<T, const D: usize> {
     len: usize,
     j: [usize; LANES],
