@@ -240,20 +240,40 @@ impl ColourGrid {
         let in_plane = |s: &&Source<D>| {
             (2..D).all(|k| (s.x[k] - region.plane[k - 2]).abs() < K::SUPPORT * s.h)
         };
+        // Bins at least one support wide (wider only where the grid is coarser than
+        // that), so that a node's sources lie in its bin and the eight around it.
+        let width = support.max(cell);
         let bin_of = |x: f64, y: f64| {
             (
-                ((x - region.lo[0]) / support).floor() as i64,
-                ((y - region.lo[1]) / support).floor() as i64,
+                ((x - region.lo[0]) / width).floor() as i64,
+                ((y - region.lo[1]) / width).floor() as i64,
             )
         };
-        // Each source with its kernel, set up once rather than at every node.
+        // Each source with its kernel, set up once rather than at every node. The
+        // bins form a dense array over the nodes' bins `0..=last` and two more on
+        // each side (a node's bin may round to `last + 1`), indexed from −2: a source
+        // further out reaches no node. (A hash map keyed by bin spent two thirds of
+        // the sampling in its lookups.)
         type Bin<'a, const D: usize, K> = Vec<(&'a Source<D>, KernelAt<f64, D, K>)>;
-        let mut bins: HashMap<(i64, i64), Bin<'_, D, K>> = HashMap::new();
+        const PAD: i64 = 2;
+        let last = |k: usize| ((region.hi[k] - region.lo[k]) / width).floor() as i64;
+        let (bins_x, bins_y) = if support > 0.0 {
+            (last(0) + 1 + 2 * PAD, last(1) + 1 + 2 * PAD)
+        } else {
+            (0, 0)
+        };
+        let slot = |(bx, by): (i64, i64)| {
+            let (bx, by) = (bx + PAD, by + PAD);
+            ((0..bins_x).contains(&bx) && (0..bins_y).contains(&by))
+                .then(|| (by * bins_x + bx) as usize)
+        };
+        let mut bins: Vec<Bin<'_, D, K>> = Vec::new();
+        bins.resize_with((bins_x * bins_y) as usize, Vec::new);
         for s in sources.iter().filter(in_plane) {
             if s.x[0].is_finite() && s.x[1].is_finite() {
-                bins.entry(bin_of(s.x[0], s.x[1]))
-                    .or_default()
-                    .push((s, KernelAt::new(s.h)));
+                if let Some(b) = slot(bin_of(s.x[0], s.x[1])) {
+                    bins[b].push((s, KernelAt::new(s.h)));
+                }
             }
         }
         let mut f = vec![-0.5; nx * ny];
@@ -268,10 +288,10 @@ impl ColourGrid {
                     let mut c = 0.0;
                     for ox in -1..=1 {
                         for oy in -1..=1 {
-                            let Some(list) = bins.get(&(bx + ox, by + oy)) else {
+                            let Some(b) = slot((bx + ox, by + oy)) else {
                                 continue;
                             };
-                            for (s, w) in list {
+                            for (s, w) in &bins[b] {
                                 let r = (0..D)
                                     .map(|k| (node[k] - s.x[k]).powi(2))
                                     .sum::<f64>()
