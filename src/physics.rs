@@ -160,7 +160,7 @@ fn pair<T: Real, const D: usize, K: Kernel>(
     let r = r2.sqrt();
     let h_j = f.h[j];
     let h_ij = (h_i + h_j) * T::lit(0.5);
-    if r <= h_ij * T::lit(1e-9) {
+    if r <= coincidence_radius(h_ij) {
         return None;
     }
     let dw = kernels.at(h_i, h_j, h_ij).dw_dr(r);
@@ -172,6 +172,13 @@ fn pair<T: Real, const D: usize, K: Kernel>(
         h_ij,
         grad,
     })
+}
+
+/// The distance below which a pair of smoothing length `h_ij` counts as coincident
+/// and exerts nothing: `10⁻⁹ h_ij`.
+#[inline(always)]
+fn coincidence_radius<T: Real>(h_ij: T) -> T {
+    h_ij * T::lit(1e-9)
 }
 
 /// The kernels of particle `i`'s pairs. Equal smoothing lengths (the usual case) give
@@ -488,7 +495,7 @@ where
     let mut other_lanes = StrainLanes::<T, D>::new();
     let lane_kernel = K::at::<T, D>(h_i);
     let mut other = OtherSmoothing::new(h_i, lane_kernel);
-    let coincident = |h: T| h * T::lit(1e-9);
+    let coincident = coincidence_radius::<T>;
     for &j in neighbours {
         let j = j as usize;
         if batched && j < f.n_fluid {
@@ -844,8 +851,7 @@ struct FluidLanes<T, const D: usize> {
     du: [T; LANES],
 }
 
-/// What every pair of particle `i` shares in [`FluidLanes`]; `h`, `coincident` and
-/// `softening` are those of `h_ij`.
+/// What every pair of particle `i` shares in [`FluidLanes`].
 #[derive(Clone, Copy)]
 struct LaneConstants<T, const D: usize> {
     i: usize,
@@ -853,14 +859,31 @@ struct LaneConstants<T, const D: usize> {
     mu: T,
     x: Vector<T, D>,
     v: Vector<T, D>,
-    h: T,
+    smoothing: LaneSmoothing<T>,
     rho: T,
     c: T,
     pressure_term: T,
-    coincident: T,
-    softening: T,
     alpha: T,
     beta: T,
+}
+
+/// The constants of a lane batch that depend on its pairs' `h_ij`: `h_ij` itself,
+/// the [`coincidence_radius`] and the softening `ε² h_ij²` of Π_ij.
+#[derive(Clone, Copy)]
+struct LaneSmoothing<T> {
+    h: T,
+    coincident: T,
+    softening: T,
+}
+
+impl<T: Real> LaneSmoothing<T> {
+    fn new(h_ij: T, epsilon2: T) -> Self {
+        Self {
+            h: h_ij,
+            coincident: coincidence_radius(h_ij),
+            softening: epsilon2 * h_ij * h_ij,
+        }
+    }
 }
 
 impl<T: Real, const D: usize> FluidLanes<T, D> {
@@ -898,7 +921,7 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         for l in self.len..LANES {
             self.j[l] = k.i;
         }
-        let geo = lane_geometry(f, kernel, &k.x, &k.v, &self.j, k.coincident);
+        let geo = lane_geometry(f, kernel, &k.x, &k.v, &self.j, k.smoothing.coincident);
         let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
         let rho = self.j.map(|j| f.rho[j]);
         let c = self.j.map(|j| f.c[j]);
@@ -920,8 +943,8 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
             let v_grad = vr * g;
             self.drho[l] += m[l] * v_grad;
             // Π_ij as in `pass_b_particle`.
-            let hv = k.h * vr.min(T::zero());
-            let softened = r2 + k.softening;
+            let hv = k.smoothing.h * vr.min(T::zero());
+            let softened = r2 + k.smoothing.softening;
             let c_mean = (k.c + c[l]) * half;
             let rho_mean = (k.rho + rho[l]) * half;
             let pi =
@@ -1014,12 +1037,10 @@ where
         mu: phys.mu,
         x: x_i,
         v: v_i,
-        h: h_i,
+        smoothing: LaneSmoothing::new(h_i, epsilon2),
         rho: rho_i,
         c: c_i,
         pressure_term: p_i,
-        coincident: h_i * T::lit(1e-9),
-        softening: epsilon2 * h_i * h_i,
         alpha: av.alpha,
         beta: av.beta,
     };
@@ -1039,10 +1060,7 @@ where
                     other_lanes.flush(f, &other.kernel, &other_constants, tensor);
                 }
                 other.switch(h_i, h_j);
-                let h_ij = other.h_ij;
-                other_constants.h = h_ij;
-                other_constants.coincident = h_ij * T::lit(1e-9);
-                other_constants.softening = epsilon2 * h_ij * h_ij;
+                other_constants.smoothing = LaneSmoothing::new(other.h_ij, epsilon2);
             }
             if other_lanes.push(j) {
                 other_lanes.flush(f, &other.kernel, &other_constants, tensor);
