@@ -5,7 +5,9 @@
 //! every reach widened by a skin, and the candidates it lists are kept until some
 //! particle may have crossed the skin (its displacement plus the growth of its reach
 //! exceeds half of it); every step the lists are the kept candidates still within
-//! reach. They hold the same pairs as a fresh build, in the order of the last build.
+//! reach. They hold the same pairs as a fresh build, in the order of the last build
+//! except that a fluid particle's fluid neighbours of its own smoothing length come
+//! first ([`ChunkNeighbours::same_h`]).
 //!
 //! Cells are one support radius of the smallest particles wide (`SUPPORT · h_min`, or
 //! a third of the largest reach when smoothing lengths differ more than threefold),
@@ -124,8 +126,14 @@ pub struct ChunkNeighbours {
     pub start: Vec<u32>,
     /// Neighbour indices.
     pub list: Vec<u32>,
-    // Scratch for the build, kept to reuse its allocation.
+    // Per particle, how many entries at the front of its list are fluid particles
+    // (every list from a build puts them first) and how many are fluid particles of
+    // its own smoothing length (see `Self::same_h`; Verlet lists only, else empty).
+    fluid: Vec<u32>,
+    same_h: Vec<u32>,
+    // Scratch for the build and for the split, kept to reuse their allocations.
     runs: CandidateRuns,
+    rest: Vec<u32>,
 }
 
 /// The candidate runs of `sorted` for the particles of one cell.
@@ -140,6 +148,23 @@ impl ChunkNeighbours {
     #[inline(always)]
     pub fn of(&self, k: usize) -> &[u32] {
         &self.list[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+
+    /// How many of the chunk's `k`-th particle's neighbours, at the front of its
+    /// list, are fluid particles of its own smoothing length (the pairs the passes
+    /// batch in vector lanes, taken there without a test per pair). The Verlet lists
+    /// of [`Neighbours::update`] put those first, for fluid particles, and the
+    /// others after them, each group in build order; lists built without a skin are
+    /// not split and give 0, as do boundary particles.
+    #[inline(always)]
+    pub fn same_h(&self, k: usize) -> usize {
+        self.same_h.get(k).map_or(0, |&n| n as usize)
+    }
+
+    /// The chunk's `k`-th particle's neighbours and [`Self::same_h`].
+    #[inline(always)]
+    pub fn split(&self, k: usize) -> (&[u32], usize) {
+        (self.of(k), self.same_h(k))
     }
 }
 
@@ -190,7 +215,10 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let lists: usize = self
             .chunks
             .iter()
-            .map(|c| (c.start.capacity() + c.list.capacity()) * size_of::<u32>())
+            .map(|c| {
+                let split = c.fluid.capacity() + c.same_h.capacity() + c.rest.capacity();
+                (c.start.capacity() + c.list.capacity() + split) * size_of::<u32>()
+            })
             .sum();
         lists
             + self.chunks.capacity() * size_of::<ChunkNeighbours>()
@@ -298,7 +326,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             self.built_h.clear();
             self.built_h.extend_from_slice(h);
         }
-        self.keep_within_reach(x, h, support, periodic);
+        self.keep_within_reach(x, h, n_fluid, support, periodic);
         Ok(!current)
     }
 
@@ -343,17 +371,21 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             })
     }
 
-    /// The lists from the candidates: each kept candidate within reach for `x`, `h`.
+    /// The lists from the candidates: each kept candidate within reach for `x`, `h`,
+    /// split as [`ChunkNeighbours::same_h`] says.
     fn keep_within_reach(
         &mut self,
         x: &[Vector<T, D>],
         h: &[T],
+        n_fluid: usize,
         support: T,
         periodic: &Periodicity<T, D>,
     ) {
         let half_support = support * T::lit(0.5);
         let n = x.len();
         let (x, h) = (&x[..n], &h[..n]);
+        let (h_min, h_max) = smoothing_length_range(h);
+        let fields = (x, h, n_fluid, h_min == h_max);
         self.chunks
             .resize_with(self.candidates.len(), ChunkNeighbours::default);
         self.chunks
@@ -363,11 +395,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .with_max_len(1)
             .for_each(|(c, (out, cand))| {
                 if periodic.any() {
-                    keep_candidates(c, out, cand, x, h, half_support, |a, b| {
+                    keep_candidates(c, out, cand, fields, half_support, |a, b| {
                         periodic.separation(a, b)
                     });
                 } else {
-                    keep_candidates(c, out, cand, x, h, half_support, |a, b| a - b);
+                    keep_candidates(c, out, cand, fields, half_support, |a, b| a - b);
                 }
             });
     }
@@ -406,11 +438,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .for_each(|(c, out)| {
                 out.start.clear();
                 out.list.clear();
+                out.fluid.clear();
+                out.same_h.clear();
                 out.start.push(0);
                 let end = ((c + 1) * CHUNK).min(n);
                 let mut runs = std::mem::take(&mut out.runs);
                 runs.home = None;
                 for i in c * CHUNK..end {
+                    let first = out.list.len();
                     grid.gather(
                         i,
                         x,
@@ -422,6 +457,13 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                         &mut runs,
                         &mut out.list,
                     );
+                    let fluid = if i < n_fluid {
+                        let own = &mut out.list[first..];
+                        split_in_place(own, &mut out.rest, |j| (j as usize) < n_fluid)
+                    } else {
+                        out.list.len() - first
+                    };
+                    out.fluid.push(fluid as u32);
                     out.start.push(out.list.len() as u32);
                 }
                 out.runs = runs;
@@ -812,40 +854,127 @@ fn keep_near<T: Real, const D: usize>(
     out.truncate(base + kept);
 }
 
-/// The candidates of chunk `c` (`cand`) within reach for `x`, `h`, into `out`, in
-/// their order; `separation` gives `x_i − x_j` (minimum image on periodic axes).
+/// The candidates of chunk `c` (`cand`) within reach, into `out`, for
+/// `(x, h, n_fluid, uniform)`: positions, smoothing lengths, the fluid count and
+/// whether every `h` is equal. `separation` gives `x_i − x_j` (minimum image on
+/// periodic axes). The candidates keep their order, except that a fluid particle's
+/// fluid neighbours of another smoothing length follow those of its own
+/// ([`ChunkNeighbours::same_h`]).
 #[inline(always)]
 fn keep_candidates<T: Real, const D: usize>(
     c: usize,
     out: &mut ChunkNeighbours,
     cand: &ChunkNeighbours,
-    x: &[Vector<T, D>],
-    h: &[T],
+    (x, h, n_fluid, uniform): (&[Vector<T, D>], &[T], usize, bool),
     half_support: T,
     separation: impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
 ) {
-    out.start.clear();
-    out.start.push(0);
+    let ChunkNeighbours {
+        start,
+        list,
+        same_h,
+        rest,
+        ..
+    } = out;
+    start.clear();
+    start.push(0);
+    same_h.clear();
     // Every candidate is written and the cursor advanced only for a kept one (see
     // `keep_near`); one resize per chunk instead of one per particle. The old
     // entries are overwritten before they count, so they need not be cleared: only
     // the slots beyond the previous list are zeroed.
-    out.list.resize(cand.list.len(), 0);
-    let slots = &mut out.list[..];
+    list.resize(cand.list.len(), 0);
+    let slots = &mut list[..];
     let mut kept = 0;
     for (k, w) in cand.start.windows(2).enumerate() {
         let i = c * CHUNK + k;
-        let (x_i, h_i) = (x[i], h[i]);
-        for &j in &cand.list[w[0] as usize..w[1] as usize] {
-            // `half_support · (h_i + h_j)`: the bits the build compares with.
-            let reach = half_support * (h_i + h[j as usize]);
-            let r2 = separation(&x_i, &x[j as usize]).norm_squared();
-            slots[kept] = j;
-            kept += usize::from(r2 <= reach * reach);
+        let h_i = h[i];
+        let first = kept;
+        let candidates = &cand.list[w[0] as usize..w[1] as usize];
+        let fluid_i = i < n_fluid;
+        let within = (x, h, half_support, &separation);
+        let split;
+        (kept, split) = if uniform || !fluid_i {
+            keep_within::<T, D, false>(slots, kept, candidates, i, within)
+        } else {
+            keep_within::<T, D, true>(slots, kept, candidates, i, within)
+        };
+        // The build put the fluid candidates first, so the kept fluid neighbours
+        // end where the trailing boundary particles (few, and only near a wall) begin.
+        let mut fluid_end = kept;
+        while fluid_end > first && slots[fluid_end - 1] as usize >= n_fluid {
+            fluid_end -= 1;
         }
-        out.start.push(kept as u32);
+        let same = if !fluid_i {
+            0
+        } else if split {
+            split_in_place(&mut slots[first..fluid_end], rest, |j| h[j as usize] == h_i)
+        } else {
+            fluid_end - first
+        };
+        same_h.push(same as u32);
+        start.push(kept as u32);
     }
-    out.list.truncate(kept);
+    list.truncate(kept);
+}
+
+/// Writes to `slots[kept..]` the `candidates` of particle `i` within reach for
+/// `(x, h, half_support, separation)`, as [`keep_near`] does; returns the new length
+/// and, with `MIXED`, whether some kept candidate's h differs from `h_i` (else false).
+#[inline(always)]
+fn keep_within<T: Real, const D: usize, const MIXED: bool>(
+    slots: &mut [u32],
+    mut kept: usize,
+    candidates: &[u32],
+    i: usize,
+    (x, h, half_support, separation): (
+        &[Vector<T, D>],
+        &[T],
+        T,
+        &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
+    ),
+) -> (usize, bool) {
+    let (x_i, h_i) = (x[i], h[i]);
+    let mut differs = false;
+    for &j in candidates {
+        let h_j = h[j as usize];
+        // `half_support · (h_i + h_j)`: the bits the build compares with.
+        let reach = half_support * (h_i + h_j);
+        let r2 = separation(&x_i, &x[j as usize]).norm_squared();
+        let near = r2 <= reach * reach;
+        slots[kept] = j;
+        kept += usize::from(near);
+        if MIXED {
+            differs |= near & (h_j != h_i);
+        }
+    }
+    (kept, differs)
+}
+
+/// Reorders `list` so that the entries for which `front` holds come first and the
+/// others after them, each group in its order; returns the size of the first.
+/// `rest` is scratch. Branch-free, as [`keep_near`] is: each entry is written to
+/// both places and only one cursor advances.
+#[inline(always)]
+fn split_in_place(list: &mut [u32], rest: &mut Vec<u32>, front: impl Fn(u32) -> bool) -> usize {
+    if rest.len() < list.len() {
+        rest.resize(list.len(), 0);
+    }
+    let (mut first, mut others) = (0, 0);
+    for k in 0..list.len() {
+        // The front cursor never passes `k`, so entry `k` is read before it can be
+        // overwritten.
+        let j = list[k];
+        let at_front = front(j);
+        list[first] = j;
+        first += usize::from(at_front);
+        rest[others] = j;
+        others += usize::from(!at_front);
+    }
+    for (slot, &j) in list[first..].iter_mut().zip(&rest[..others]) {
+        *slot = j;
+    }
+    first
 }
 
 fn scattered<T: Real, const D: usize>(x: &[Vector<T, D>]) -> GridError {
@@ -970,7 +1099,7 @@ mod tests {
                 .wrapping_add(1_442_695_040_888_963_407);
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let (mut builds, mut reuses) = (0, 0);
+        let (mut builds, mut reuses, mut split_particles) = (0, 0, 0);
         for step in 0..40 {
             if step > 0 {
                 // A small, uneven move of every fluid particle, wrapped.
@@ -1003,8 +1132,18 @@ mod tests {
                     l
                 };
                 assert_eq!(sorted(&kept), sorted(&fresh), "step {step}, particle {i}");
+                // The split: the fluid neighbours of i's own h first, none after.
+                let chunk = &kept.chunks[i / CHUNK];
+                let (list, same) = chunk.split(i % CHUNK);
+                let of_i =
+                    |&j: &u32| i < n_fluid && (j as usize) < n_fluid && h[j as usize] == h[i];
+                assert!(list[..same].iter().all(of_i), "step {step}, particle {i}");
+                assert!(!list[same..].iter().any(of_i), "step {step}, particle {i}");
+                split_particles += usize::from(same > 0 && same < list.len());
             }
         }
+        // Some lists were split, with entries on both sides.
+        assert!(split_particles > n, "{split_particles} split lists");
         // Both ways through `update` were taken.
         println!("{builds} builds, {reuses} reuses");
         assert!(

@@ -336,7 +336,7 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
                 .zip(stress.iter_mut());
             for (k, ((drho_i, strain_i), stress_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
-                let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.split(k));
                 *drho_i = d;
                 *strain_i = s;
                 if V::NEEDS_STRAIN {
@@ -404,8 +404,7 @@ fn lane_geometry<T: Real, const D: usize, K: Kernel>(
 /// [`FluidLanes`]: the density rate and the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`.
 /// Unused lanes hold `i` itself.
 struct StrainLanes<T, const D: usize> {
-    len: usize,
-    j: [usize; LANES],
+    batch: LaneIndices,
     drho: [T; LANES],
     grad_v: [[[T; LANES]; D]; D],
 }
@@ -414,19 +413,10 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
     fn new() -> Self {
         let zero = [T::zero(); LANES];
         Self {
-            len: 0,
-            j: [0; LANES],
+            batch: LaneIndices::new(),
             drho: zero,
             grad_v: [[zero; D]; D],
         }
-    }
-
-    /// Adds neighbour `j`; true when the batch is full.
-    #[inline(always)]
-    fn push(&mut self, j: usize) -> bool {
-        self.j[self.len] = j;
-        self.len += 1;
-        self.len == LANES
     }
 
     #[inline(always)]
@@ -441,13 +431,11 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
         coincident: T,
         strain: bool,
     ) {
-        for l in self.len..LANES {
-            self.j[l] = i;
-        }
-        let geo = lane_geometry(f, kernel, x_i, v_i, &self.j, coincident);
+        let j = self.batch.take(i);
+        let geo = lane_geometry(f, kernel, x_i, v_i, &j, coincident);
         let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
-        let m = self.j.map(|j| f.m[j]);
-        let volume = self.j.map(|j| f.volume[j]);
+        let m = j.map(|j| f.m[j]);
+        let volume = j.map(|j| f.volume[j]);
         for l in 0..LANES {
             let g = geo.g[l];
             self.drho[l] += m[l] * (geo.vr[l] * g);
@@ -461,7 +449,6 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
                 }
             }
         }
-        self.len = 0;
     }
 }
 
@@ -471,7 +458,7 @@ fn pass_a_particle<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
-    neighbours: &[u32],
+    (neighbours, same_h): (&[u32], usize),
 ) -> (T, Tensor<T, D>)
 where
     T: Real,
@@ -496,24 +483,35 @@ where
     let lane_kernel = K::at::<T, D>(h_i);
     let mut other = OtherSmoothing::new(h_i, lane_kernel);
     let coincident = coincidence_radius::<T>;
-    for &j in neighbours {
+    // The leading neighbours of i's own h (`ChunkNeighbours::same_h`) go to the lanes
+    // without a test; the rest are sorted one by one.
+    let (same, rest) = neighbours.split_at(if batched { same_h } else { 0 });
+    let mut runs = same.chunks_exact(LANES);
+    for run in &mut runs {
+        lanes.batch.fill(run);
+        lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
+    }
+    for &j in runs.remainder() {
+        lanes.batch.push(j as usize);
+    }
+    for &j in rest {
         let j = j as usize;
         if batched && j < f.n_fluid {
             let h_j = f.h[j];
             if h_j == h_i {
-                if lanes.push(j) {
+                if lanes.batch.push(j) {
                     lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
                 }
                 continue;
             }
             if other.differs(h_j) {
-                if other_lanes.len > 0 {
+                if other_lanes.batch.len > 0 {
                     let eps = coincident(other.h_ij);
                     other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
                 }
                 other.switch(h_i, h_j);
             }
-            if other_lanes.push(j) {
+            if other_lanes.batch.push(j) {
                 let eps = coincident(other.h_ij);
                 other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
             }
@@ -543,10 +541,10 @@ where
         }
     }
     if batched {
-        if lanes.len > 0 {
+        if lanes.batch.len > 0 {
             lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
         }
-        if other_lanes.len > 0 {
+        if other_lanes.batch.len > 0 {
             let eps = coincident(other.h_ij);
             other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
         }
@@ -622,7 +620,7 @@ pub fn momentum<T, const D: usize, K, B, V>(
             for (k, dv_i) in dv.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
                 *dv_i = if i < f.n_fluid {
-                    pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.of(k)).0
+                    pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.split(k)).0
                 } else {
                     Vector::zeros()
                 };
@@ -661,7 +659,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
                 let i = c * CHUNK + k;
                 (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
                     let (a, heat, _) =
-                        pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.of(k));
+                        pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.split(k));
                     chunk.add_fluid(f, i, &a);
                     (a, heat.du, heat.walls)
                 } else {
@@ -721,11 +719,11 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
                 let i = c * CHUNK + k;
                 (*drho_i, *dv_i, *du_i, *power_i) = if i < f.n_fluid {
                     let (a, heat, d) =
-                        pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.of(k));
+                        pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.split(k));
                     chunk.add_fluid(f, i, &a);
                     (d, a, heat.du, heat.walls)
                 } else {
-                    let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.of(k));
+                    let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.split(k));
                     chunk.add_boundary(f, i);
                     (d, Vector::zeros(), T::zero(), WallPower::default())
                 };
@@ -837,14 +835,55 @@ impl<T: Real> Heating<T> {
 /// Pairs per batch of the fluid–fluid lane paths of passes A and B.
 const LANES: usize = 4;
 
+/// The neighbours `j` of one lane batch of [`StrainLanes`] or [`FluidLanes`],
+/// added one at a time or [`LANES`] at once.
+struct LaneIndices {
+    len: usize,
+    j: [usize; LANES],
+}
+
+impl LaneIndices {
+    fn new() -> Self {
+        Self {
+            len: 0,
+            j: [0; LANES],
+        }
+    }
+
+    /// Adds neighbour `j`; true when the batch is full.
+    #[inline(always)]
+    fn push(&mut self, j: usize) -> bool {
+        self.j[self.len] = j;
+        self.len += 1;
+        self.len == LANES
+    }
+
+    /// Fills the batch with the [`LANES`] neighbours of `run`.
+    #[inline(always)]
+    fn fill(&mut self, run: &[u32]) {
+        self.j = std::array::from_fn(|l| run[l] as usize);
+        self.len = LANES;
+    }
+
+    /// The batch's indices, unused lanes set to `i` (a coincident pair, which adds
+    /// exact zeros), and the batch emptied.
+    #[inline(always)]
+    fn take(&mut self, i: usize) -> [usize; LANES] {
+        for l in self.len..LANES {
+            self.j[l] = i;
+        }
+        self.len = 0;
+        self.j
+    }
+}
+
 /// Fluid neighbours of particle `i` of one smoothing length `h_ij` (`i`'s own, or
 /// that of [`OtherSmoothing`]), batched [`LANES`] at a time: each batch's data is
 /// loaded into per-lane values and the pair terms (square root and divisions
 /// included) run as vector instructions. Unused lanes hold `i` itself, a coincident
 /// pair, which adds exact zeros.
 struct FluidLanes<T, const D: usize> {
-    len: usize,
-    j: [usize; LANES],
+    batch: LaneIndices,
     // Per-lane sums: density rate, acceleration, heating.
     drho: [T; LANES],
     acc: [[T; LANES]; D],
@@ -890,20 +929,11 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
     fn new() -> Self {
         let zero = [T::zero(); LANES];
         Self {
-            len: 0,
-            j: [0; LANES],
+            batch: LaneIndices::new(),
             drho: zero,
             acc: [zero; D],
             du: zero,
         }
-    }
-
-    /// Adds neighbour `j`; true when the batch is full.
-    #[inline(always)]
-    fn push(&mut self, j: usize) -> bool {
-        self.j[self.len] = j;
-        self.len += 1;
-        self.len == LANES
     }
 
     /// Adds the batch's pair terms to the lane sums and empties it; with `tensor`
@@ -918,18 +948,16 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         tensor: bool,
     ) {
         let half = T::lit(0.5);
-        for l in self.len..LANES {
-            self.j[l] = k.i;
-        }
-        let geo = lane_geometry(f, kernel, &k.x, &k.v, &self.j, k.smoothing.coincident);
+        let j = self.batch.take(k.i);
+        let geo = lane_geometry(f, kernel, &k.x, &k.v, &j, k.smoothing.coincident);
         let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
-        let rho = self.j.map(|j| f.rho[j]);
-        let c = self.j.map(|j| f.c[j]);
-        let pt = self.j.map(|j| f.pressure_term[j]);
-        let m = self.j.map(|j| f.m[j]);
+        let rho = j.map(|j| f.rho[j]);
+        let c = j.map(|j| f.c[j]);
+        let pt = j.map(|j| f.pressure_term[j]);
+        let m = j.map(|j| f.m[j]);
         let mut stress = [[[T::zero(); LANES]; D]; D];
         if tensor {
-            for (l, &j) in self.j.iter().enumerate() {
+            for (l, &j) in j.iter().enumerate() {
                 let s_j = &f.stress[j];
                 for a in 0..D {
                     for b in 0..D {
@@ -971,7 +999,6 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
                 self.du[l] -= work * half;
             }
         }
-        self.len = 0;
     }
 
     /// The lane sums, added in a fixed order.
@@ -991,7 +1018,7 @@ fn pass_b_particle<T, const D: usize, K, B, V, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
-    neighbours: &[u32],
+    (neighbours, same_h): (&[u32], usize),
 ) -> (Vector<T, D>, Heating<T>, T)
 where
     T: Real,
@@ -1045,24 +1072,34 @@ where
         beta: av.beta,
     };
     let mut other_constants = lane_constants;
-    for &j in neighbours {
+    // As in pass A: the leading neighbours of i's own h go to the lanes untested.
+    let (same, rest) = neighbours.split_at(if batched { same_h } else { 0 });
+    let mut runs = same.chunks_exact(LANES);
+    for run in &mut runs {
+        lanes.batch.fill(run);
+        lanes.flush(f, &lane_kernel, &lane_constants, tensor);
+    }
+    for &j in runs.remainder() {
+        lanes.batch.push(j as usize);
+    }
+    for &j in rest {
         let j = j as usize;
         if batched && j < f.n_fluid {
             let h_j = f.h[j];
             if h_j == h_i {
-                if lanes.push(j) {
+                if lanes.batch.push(j) {
                     lanes.flush(f, &lane_kernel, &lane_constants, tensor);
                 }
                 continue;
             }
             if other.differs(h_j) {
-                if other_lanes.len > 0 {
+                if other_lanes.batch.len > 0 {
                     other_lanes.flush(f, &other.kernel, &other_constants, tensor);
                 }
                 other.switch(h_i, h_j);
                 other_constants.smoothing = LaneSmoothing::new(other.h_ij, epsilon2);
             }
-            if other_lanes.push(j) {
+            if other_lanes.batch.push(j) {
                 other_lanes.flush(f, &other.kernel, &other_constants, tensor);
             }
             continue;
@@ -1139,10 +1176,10 @@ where
         heat.add(&a_diss, &a_wall, &v_ij, &f.v[j], boundary_j);
     }
     if batched {
-        if lanes.len > 0 {
+        if lanes.batch.len > 0 {
             lanes.flush(f, &lane_kernel, &lane_constants, tensor);
         }
-        if other_lanes.len > 0 {
+        if other_lanes.batch.len > 0 {
             other_lanes.flush(f, &other.kernel, &other_constants, tensor);
         }
         for batch in [&lanes, &other_lanes] {
