@@ -155,7 +155,9 @@ impl ChunkNeighbours {
     /// batch in vector lanes, taken there without a test per pair). The Verlet lists
     /// of [`Neighbours::update`] put those first, for fluid particles, and the
     /// others after them, each group in build order; lists built without a skin are
-    /// not split and give 0, as do boundary particles.
+    /// not split and give 0, as do boundary particles. The split holds for the `h`
+    /// of that update: the passes trust it, so they need the lists of the latest
+    /// update for the `h` they read (the solver's always are).
     #[inline(always)]
     pub fn same_h(&self, k: usize) -> usize {
         self.same_h.get(k).map_or(0, |&n| n as usize)
