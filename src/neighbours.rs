@@ -127,9 +127,8 @@ pub struct ChunkNeighbours {
     /// Neighbour indices.
     pub list: Vec<u32>,
     // Per particle, how many entries at the front of its list are fluid particles
-    // (every list from a build puts them first) and how many are fluid particles of
-    // its own smoothing length (see `Self::same_h`; Verlet lists only, else empty).
-    fluid: Vec<u32>,
+    // of its own smoothing length (see `Self::same_h`; Verlet lists only, else
+    // empty). Every list from a build puts a fluid particle's fluid neighbours first.
     same_h: Vec<u32>,
     // Scratch for the build and for the split, kept to reuse their allocations.
     runs: CandidateRuns,
@@ -218,7 +217,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .chunks
             .iter()
             .map(|c| {
-                let split = c.fluid.capacity() + c.same_h.capacity() + c.rest.capacity();
+                let split = c.same_h.capacity() + c.rest.capacity();
                 (c.start.capacity() + c.list.capacity() + split) * size_of::<u32>()
             })
             .sum();
@@ -440,7 +439,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .for_each(|(c, out)| {
                 out.start.clear();
                 out.list.clear();
-                out.fluid.clear();
                 out.same_h.clear();
                 out.start.push(0);
                 let end = ((c + 1) * CHUNK).min(n);
@@ -459,13 +457,10 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                         &mut runs,
                         &mut out.list,
                     );
-                    let fluid = if i < n_fluid {
+                    if i < n_fluid {
                         let own = &mut out.list[first..];
-                        split_in_place(own, &mut out.rest, |j| (j as usize) < n_fluid)
-                    } else {
-                        out.list.len() - first
-                    };
-                    out.fluid.push(fluid as u32);
+                        split_in_place(own, &mut out.rest, |j| (j as usize) < n_fluid);
+                    }
                     out.start.push(out.list.len() as u32);
                 }
                 out.runs = runs;
