@@ -891,10 +891,12 @@ fn keep_candidates<T: Real, const D: usize>(
         let fluid_i = i < n_fluid;
         let within = (x, h, half_support, &separation);
         let split;
-        (kept, split) = if uniform || !fluid_i {
-            keep_within::<T, D, false>(slots, kept, candidates, i, within)
+        (kept, split) = if uniform {
+            keep_within::<T, D, true, false>(slots, kept, candidates, i, within)
+        } else if !fluid_i {
+            keep_within::<T, D, false, false>(slots, kept, candidates, i, within)
         } else {
-            keep_within::<T, D, true>(slots, kept, candidates, i, within)
+            keep_within::<T, D, false, true>(slots, kept, candidates, i, within)
         };
         // The build put the fluid candidates first, so the kept fluid neighbours
         // end where the trailing boundary particles (few, and only near a wall) begin.
@@ -918,8 +920,10 @@ fn keep_candidates<T: Real, const D: usize>(
 /// Writes to `slots[kept..]` the `candidates` of particle `i` within reach for
 /// `(x, h, half_support, separation)`, as [`keep_near`] does; returns the new length
 /// and, with `MIXED`, whether some kept candidate's h differs from `h_i` (else false).
+/// With `EQUAL_H` (every `h` is `h_i`) the reach is the same for every candidate and
+/// their `h` is not read.
 #[inline(always)]
-fn keep_within<T: Real, const D: usize, const MIXED: bool>(
+fn keep_within<T: Real, const D: usize, const EQUAL_H: bool, const MIXED: bool>(
     slots: &mut [u32],
     mut kept: usize,
     candidates: &[u32],
@@ -932,13 +936,20 @@ fn keep_within<T: Real, const D: usize, const MIXED: bool>(
     ),
 ) -> (usize, bool) {
     let (x_i, h_i) = (x[i], h[i]);
+    // `half_support · (h_i + h_j)`: the bits the build compares with.
+    let equal_reach = half_support * (h_i + h_i);
+    let equal_reach2 = equal_reach * equal_reach;
     let mut differs = false;
     for &j in candidates {
-        let h_j = h[j as usize];
-        // `half_support · (h_i + h_j)`: the bits the build compares with.
-        let reach = half_support * (h_i + h_j);
+        let (reach2, h_j) = if EQUAL_H {
+            (equal_reach2, h_i)
+        } else {
+            let h_j = h[j as usize];
+            let reach = half_support * (h_i + h_j);
+            (reach * reach, h_j)
+        };
         let r2 = separation(&x_i, &x[j as usize]).norm_squared();
-        let near = r2 <= reach * reach;
+        let near = r2 <= reach2;
         slots[kept] = j;
         kept += usize::from(near);
         if MIXED {
