@@ -190,22 +190,45 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, ((flags, list), scratch))| {
-                for (k, flag) in flags.iter_mut().enumerate() {
-                    let i = c * CHUNK + k;
-                    *flag = i < input.n_fluid
-                        && if D == 2 {
-                            uncovered_arc(input, i, list.of(k), &mut scratch.arcs)
-                        } else {
-                            uncovered_direction(
-                                input,
-                                i,
-                                list.of(k),
-                                directions,
-                                &mut scratch.balls,
-                            )
-                        };
+                let chunk = (c, flags, list, scratch);
+                // Without periodic axes the separation is a plain difference, with
+                // no test per axis and neighbour.
+                if input.periodic.any() {
+                    flag_chunk(input, chunk, directions, |a, b| {
+                        input.periodic.separation(a, b)
+                    });
+                } else {
+                    flag_chunk(input, chunk, directions, |a, b| a - b);
                 }
             });
+    }
+}
+
+/// [`SurfaceDetector::detect`] for the particles of chunk `c`: `flags` are theirs,
+/// `list` their neighbours. `separation` gives `x_i − x_j` (minimum image on
+/// periodic axes).
+#[inline(always)]
+fn flag_chunk<T: Real, const D: usize>(
+    input: &SurfaceInput<'_, T, D>,
+    (c, flags, list, scratch): (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+    directions: &[Vector<T, D>],
+    separation: impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
+) {
+    for (k, flag) in flags.iter_mut().enumerate() {
+        let i = c * CHUNK + k;
+        *flag = i < input.n_fluid
+            && if D == 2 {
+                uncovered_arc(input, i, list.of(k), &mut scratch.arcs, &separation)
+            } else {
+                uncovered_direction(
+                    input,
+                    i,
+                    list.of(k),
+                    directions,
+                    &mut scratch.balls,
+                    &separation,
+                )
+            };
     }
 }
 
@@ -366,6 +389,7 @@ fn uncovered_arc<T: Real, const D: usize>(
     i: usize,
     neighbours: &[u32],
     arcs: &mut Vec<[T; 2]>,
+    separation: &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
 ) -> bool {
     let x_i = input.x[i];
     let r_i = input.radius[i];
@@ -377,7 +401,7 @@ fn uncovered_arc<T: Real, const D: usize>(
         for &j in neighbours {
             let j = j as usize;
             // x_j − x_i, the direction from i to the covering disc.
-            let x_ji = input.periodic.separation(&input.x[j], &x_i);
+            let x_ji = separation(&input.x[j], &x_i);
             if (x_ji.norm_squared() < r_i * r_i) != near {
                 continue;
             }
@@ -484,13 +508,14 @@ fn uncovered_direction<T: Real, const D: usize>(
     neighbours: &[u32],
     directions: &[Vector<T, D>],
     balls: &mut Vec<(Vector<T, D>, T)>,
+    separation: &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
 ) -> bool {
     let x_i = input.x[i];
     let r_i = input.radius[i];
     balls.clear();
     for &j in neighbours {
         let j = j as usize;
-        let x_ji = input.periodic.separation(&input.x[j], &x_i);
+        let x_ji = separation(&input.x[j], &x_i);
         let r_j = input.radius[j];
         let d2 = x_ji.norm_squared();
         let reach = r_i + r_j;
