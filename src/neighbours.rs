@@ -88,7 +88,14 @@ impl<T: Real, const D: usize> Periodicity<T, D> {
     /// `x_i − x_j` with the minimum-image convention on periodic axes.
     #[inline(always)]
     pub fn separation(&self, x_i: &Vector<T, D>, x_j: &Vector<T, D>) -> Vector<T, D> {
-        let mut d = x_i - x_j;
+        self.minimum_image(x_i - x_j)
+    }
+
+    /// The minimum image of `d = x_i − x_j`, the difference of two positions in the
+    /// periodic intervals, which is what [`Self::separation`] returns: on each
+    /// periodic axis, `d` less or plus one period when it is more than half a period.
+    #[inline(always)]
+    pub fn minimum_image(&self, mut d: Vector<T, D>) -> Vector<T, D> {
         for (k, axis) in self.axes.iter().enumerate() {
             if let Some((lo, hi)) = axis {
                 let period = *hi - *lo;

@@ -375,12 +375,28 @@ fn lane_geometry<T: Real, const D: usize, K: Kernel>(
         vr: zero,
         g: zero,
     };
+    // The neighbours' positions and velocities into lanes first, then the
+    // differences lane-wise, so that they run as vector subtractions.
     for (l, &j) in j.iter().enumerate() {
-        let x = f.periodic.separation(x_i, &f.x[j]);
-        let v = v_i - f.v[j];
         for a in 0..D {
-            geo.x_ij[a][l] = x[a];
-            geo.v_ij[a][l] = v[a];
+            geo.x_ij[a][l] = f.x[j][a];
+            geo.v_ij[a][l] = f.v[j][a];
+        }
+    }
+    for a in 0..D {
+        for l in 0..LANES {
+            geo.x_ij[a][l] = x_i[a] - geo.x_ij[a][l];
+            geo.v_ij[a][l] = v_i[a] - geo.v_ij[a][l];
+        }
+    }
+    if f.periodic.any() {
+        for l in 0..LANES {
+            let x = f
+                .periodic
+                .minimum_image(Vector::from_fn(|a, _| geo.x_ij[a][l]));
+            for a in 0..D {
+                geo.x_ij[a][l] = x[a];
+            }
         }
     }
     for l in 0..LANES {
@@ -957,11 +973,19 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
         let m = j.map(|j| f.m[j]);
         let mut stress = [[[T::zero(); LANES]; D]; D];
         if tensor {
+            // σ_j into lanes, then σ_i + σ_j lane-wise (as vector additions).
             for (l, &j) in j.iter().enumerate() {
                 let s_j = &f.stress[j];
                 for a in 0..D {
                     for b in 0..D {
-                        stress[a][b][l] = k.stress[(a, b)] + s_j[(a, b)];
+                        stress[a][b][l] = s_j[(a, b)];
+                    }
+                }
+            }
+            for a in 0..D {
+                for b in 0..D {
+                    for s in &mut stress[a][b] {
+                        *s = k.stress[(a, b)] + *s;
                     }
                 }
             }
