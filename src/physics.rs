@@ -982,9 +982,9 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
                     }
                 }
             }
-            for a in 0..D {
-                for b in 0..D {
-                    for s in &mut stress[a][b] {
+            for (a, row) in stress.iter_mut().enumerate() {
+                for (b, lanes) in row.iter_mut().enumerate() {
+                    for s in lanes {
                         *s = k.stress[(a, b)] + *s;
                     }
                 }
