@@ -204,7 +204,7 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
     }
 }
 
-/// [`SurfaceDetector::detect`] for the particles of chunk `c`: `flags` are theirs,
+/// [`Dilts2000::detect`] for the particles of chunk `c`: `flags` are theirs,
 /// `list` their neighbours. `separation` gives `x_i − x_j` (minimum image on
 /// periodic axes).
 #[inline(always)]
