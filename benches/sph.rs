@@ -1,4 +1,4 @@
-//! sphlab benchmarks: one criterion binary, five groups.
+//! sphlab benchmarks: one criterion binary, six groups.
 //!
 //! - `neighbours`: `Neighbours::rebuild` (cell grid by counting sort + CSR lists), and
 //!   the same with every 16th particle's h doubled (`<precision>-<D>d-enlarged`), as
@@ -8,8 +8,12 @@
 //! - `step`: one full `Solver::step` (rebuild, both passes, Δt, update, EOS, checks).
 //! - `surface`: free-surface detection after Dilts (2000), on the lattice opened along
 //!   y so that it has a top and a bottom surface.
+//! - `simd`: the full step of `step` on the 2-D lattices, with the AVX2 copies of
+//!   the hot loops allowed (`<precision>-2d-auto`, the default) and not
+//!   (`<precision>-2d-off`, the baseline instructions), so that one run compares
+//!   them (`sphlab::simd`; on a CPU without AVX2 and FMA both run the baseline).
 //!
-//! Each group runs over f32 and f64, 2-D and 3-D. Benchmark ids read
+//! The first five groups run over f32 and f64, 2-D and 3-D. Benchmark ids read
 //! `<group>/<precision>-<D>d/<particles>`.
 //!
 //! The scene is the same everywhere and fully deterministic: a block of fluid
@@ -45,6 +49,7 @@ use sphlab::kernel::{CubicSpline, Kernel};
 use sphlab::neighbours::Neighbours;
 use sphlab::physics::{self, Physics};
 use sphlab::scene::PeriodicBox;
+use sphlab::simd::Simd;
 use sphlab::solver::{Parallelism, Solver, TimeStepping};
 use sphlab::viscosity::{DeviatoricStress, Viscosity};
 use sphlab::{Real, Tensor, Vector};
@@ -237,10 +242,21 @@ fn forces_case<T: Real, const D: usize>(
 }
 
 fn step_case<T: Real, const D: usize>(group: &mut BenchmarkGroup<'_, WallTime>, n: usize) {
+    step_with::<T, D>(group, n, Simd::Auto, id::<T, D>(n));
+}
+
+/// One full step of the lattice of `n` sites per axis with `simd`, as `name`.
+fn step_with<T: Real, const D: usize>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    n: usize,
+    simd: Simd,
+    name: BenchmarkId,
+) {
     let mut s = lattice::<T, D>(n);
+    s.simd = simd;
     let initial = s.particles.clone();
     group.throughput(Throughput::Elements(s.neighbours.pair_count() as u64));
-    group.bench_function(id::<T, D>(n), |b| {
+    group.bench_function(name, |b| {
         // Each iteration restores the initial particles (untimed) and times one step
         // from them, so every iteration does the same work on the same lists.
         b.iter_custom(|iters| {
@@ -254,6 +270,21 @@ fn step_case<T: Real, const D: usize>(group: &mut BenchmarkGroup<'_, WallTime>, 
             total
         });
     });
+}
+
+fn simd(c: &mut Criterion) {
+    let mut group = c.benchmark_group("simd");
+    configure(&mut group);
+    group.measurement_time(Duration::from_secs(2));
+    for n in SIZES_2D {
+        for (label, simd) in [("off", Simd::Off), ("auto", Simd::Auto)] {
+            let f32_id = BenchmarkId::new(format!("f32-2d-{label}"), n * n);
+            step_with::<f32, 2>(&mut group, n, simd, f32_id);
+            let f64_id = BenchmarkId::new(format!("f64-2d-{label}"), n * n);
+            step_with::<f64, 2>(&mut group, n, simd, f64_id);
+        }
+    }
+    group.finish();
 }
 
 /// A criterion group `$name` that runs `$case` for every precision, dimension and
@@ -320,5 +351,5 @@ fn surface_case<T: Real, const D: usize>(
 
 pass_group!(surface, surface_case);
 
-criterion_group!(benches, neighbours, density, forces, step, surface);
+criterion_group!(benches, neighbours, density, forces, step, surface, simd);
 criterion_main!(benches);

@@ -67,6 +67,7 @@ pub mod profile;
 pub mod real;
 pub mod run;
 pub mod scene;
+pub mod simd;
 pub mod solver;
 pub mod surface;
 pub mod viscosity;

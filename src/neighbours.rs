@@ -27,7 +27,9 @@
 //! chunks at the end cost a fraction of a fluid chunk, one of two threads did 56 % of
 //! pass B and the other waited.
 
+use crate::simd::Simd;
 use crate::{Real, Vector};
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Particles per chunk of the neighbour lists and of every parallel pass.
@@ -209,6 +211,8 @@ pub struct Neighbours<T: Real, const D: usize> {
     skin: T,
     /// Builds of the grid so far (by [`Self::rebuild`] or [`Self::update`]).
     pub builds: u64,
+    /// Whether the hot loops may run their AVX2 code.
+    pub simd: Simd,
 }
 
 impl<T: Real, const D: usize> Neighbours<T, D> {
@@ -394,6 +398,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let (x, h) = (&x[..n], &h[..n]);
         let (h_min, h_max) = smoothing_length_range(h);
         let fields = (x, h, n_fluid, h_min == h_max);
+        let wide = self.simd.allows_wide();
         self.chunks
             .resize_with(self.candidates.len(), ChunkNeighbours::default);
         self.chunks
@@ -402,12 +407,10 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, (out, cand))| {
-                if periodic.any() {
-                    keep_candidates(c, out, cand, fields, half_support, |a, b| {
-                        periodic.separation(a, b)
-                    });
+                if wide {
+                    keep_chunk_wide(c, out, cand, fields, half_support, periodic);
                 } else {
-                    keep_candidates(c, out, cand, fields, half_support, |a, b| a - b);
+                    keep_chunk(c, out, cand, fields, half_support, periodic);
                 }
             });
     }
@@ -439,38 +442,18 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let n_chunks = n.div_ceil(CHUNK);
         lists.resize_with(n_chunks, ChunkNeighbours::default);
         let grid = &*self;
+        let wide = self.simd.allows_wide();
+        let reach = (support, skin, periodic);
         lists
             .par_iter_mut()
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, out)| {
-                out.start.clear();
-                out.list.clear();
-                out.same_h.clear();
-                out.start.push(0);
-                let end = ((c + 1) * CHUNK).min(n);
-                let mut runs = std::mem::take(&mut out.runs);
-                runs.home = None;
-                for i in c * CHUNK..end {
-                    let first = out.list.len();
-                    grid.gather(
-                        i,
-                        x,
-                        h,
-                        n_fluid,
-                        support,
-                        skin,
-                        periodic,
-                        &mut runs,
-                        &mut out.list,
-                    );
-                    if i < n_fluid {
-                        let own = &mut out.list[first..];
-                        split_in_place(own, &mut out.rest, |j| (j as usize) < n_fluid);
-                    }
-                    out.start.push(out.list.len() as u32);
+                if wide {
+                    build_chunk_wide(grid, c, out, x, h, n_fluid, reach);
+                } else {
+                    build_chunk(grid, c, out, x, h, n_fluid, reach);
                 }
-                out.runs = runs;
             });
         Ok(())
     }
@@ -744,7 +727,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     /// cell from `runs` (recomputed when `i` lies in another cell than the last
     /// particle's: consecutive particles mostly share a cell once sorted).
     #[allow(clippy::too_many_arguments)]
-    #[inline(never)]
+    #[inline(always)]
     fn gather(
         &self,
         i: usize,
@@ -856,6 +839,95 @@ fn keep_near<T: Real, const D: usize>(
         kept += usize::from(keep(k, x_j));
     }
     out.truncate(base + kept);
+}
+
+/// [`build_chunk`] compiled for AVX2 and FMA, run where the CPU has them.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn build_chunk_wide<T: Real, const D: usize>(
+    grid: &Neighbours<T, D>,
+    c: usize,
+    out: &mut ChunkNeighbours,
+    x: &[Vector<T, D>],
+    h: &[T],
+    n_fluid: usize,
+    reach: (T, T, &Periodicity<T, D>),
+) {
+    build_chunk(grid, c, out, x, h, n_fluid, reach);
+}
+
+/// The lists of chunk `c` from the grid, into `out`: every pair within
+/// `support · h_ij + skin` for `reach = (support, skin, periodic)`, a fluid
+/// particle's fluid neighbours first.
+#[inline(always)]
+fn build_chunk<T: Real, const D: usize>(
+    grid: &Neighbours<T, D>,
+    c: usize,
+    out: &mut ChunkNeighbours,
+    x: &[Vector<T, D>],
+    h: &[T],
+    n_fluid: usize,
+    (support, skin, periodic): (T, T, &Periodicity<T, D>),
+) {
+    out.start.clear();
+    out.list.clear();
+    out.same_h.clear();
+    out.start.push(0);
+    let end = ((c + 1) * CHUNK).min(x.len());
+    let mut runs = std::mem::take(&mut out.runs);
+    runs.home = None;
+    for i in c * CHUNK..end {
+        let first = out.list.len();
+        grid.gather(
+            i,
+            x,
+            h,
+            n_fluid,
+            support,
+            skin,
+            periodic,
+            &mut runs,
+            &mut out.list,
+        );
+        if i < n_fluid {
+            let own = &mut out.list[first..];
+            split_in_place(own, &mut out.rest, |j| (j as usize) < n_fluid);
+        }
+        out.start.push(out.list.len() as u32);
+    }
+    out.runs = runs;
+}
+
+/// [`keep_chunk`] compiled for AVX2 and FMA, run where the CPU has them.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn keep_chunk_wide<T: Real, const D: usize>(
+    c: usize,
+    out: &mut ChunkNeighbours,
+    cand: &ChunkNeighbours,
+    fields: (&[Vector<T, D>], &[T], usize, bool),
+    half_support: T,
+    periodic: &Periodicity<T, D>,
+) {
+    keep_chunk(c, out, cand, fields, half_support, periodic);
+}
+
+/// [`keep_candidates`] with the separation for `periodic`: the minimum image where
+/// an axis is periodic, else the plain difference.
+#[inline(always)]
+fn keep_chunk<T: Real, const D: usize>(
+    c: usize,
+    out: &mut ChunkNeighbours,
+    cand: &ChunkNeighbours,
+    fields: (&[Vector<T, D>], &[T], usize, bool),
+    half_support: T,
+    periodic: &Periodicity<T, D>,
+) {
+    if periodic.any() {
+        keep_candidates(c, out, cand, fields, half_support, |a, b| {
+            periodic.separation(a, b)
+        });
+    } else {
+        keep_candidates(c, out, cand, fields, half_support, |a, b| a - b);
+    }
 }
 
 /// The candidates of chunk `c` (`cand`) within reach, into `out`, for

@@ -11,8 +11,10 @@ use crate::boundary::{BoundaryModel, Wall, WallParams};
 use crate::eos::Tait;
 use crate::kernel::{Kernel, KernelAt};
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
+use crate::simd::Simd;
 use crate::viscosity::{Morris1997Laplacian, ViscosityOperator, ViscousPair};
 use crate::{Real, Tensor, Vector};
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Monaghan's artificial viscosity (eqs. 15–16).
@@ -110,6 +112,8 @@ pub struct Fields<'a, T: Real, const D: usize> {
     /// allows it (the default); `false` takes the per-pair path for every pair, for
     /// comparisons. The two agree to round-off.
     pub lanes: bool,
+    /// Whether the passes may run their AVX2 copies ([`crate::simd`]).
+    pub simd: Simd,
 }
 
 impl<T: Real, const D: usize> Fields<'_, T, D> {
@@ -471,6 +475,43 @@ impl<T: Real, const D: usize> StrainLanes<T, D> {
 // One call per particle, not per pair: kept out of line so profiles name it.
 #[inline(never)]
 fn pass_a_particle<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (T, Tensor<T, D>)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    if f.simd.allows_wide() {
+        pass_a_wide::<T, D, K, B, V>(f, phys, i, neighbours)
+    } else {
+        pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours)
+    }
+}
+
+/// [`pass_a_body`] compiled for AVX2 and FMA, run where the CPU has them.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn pass_a_wide<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (T, Tensor<T, D>)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours)
+}
+
+#[inline(always)]
+fn pass_a_body<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
@@ -1039,6 +1080,43 @@ impl<T: Real, const D: usize> FluidLanes<T, D> {
 
 #[inline(never)]
 fn pass_b_particle<T, const D: usize, K, B, V, const CONTINUITY: bool>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (Vector<T, D>, Heating<T>, T)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    if f.simd.allows_wide() {
+        pass_b_wide::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
+    } else {
+        pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
+    }
+}
+
+/// [`pass_b_body`] compiled for AVX2 and FMA, run where the CPU has them.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn pass_b_wide<T, const D: usize, K, B, V, const CONTINUITY: bool>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (Vector<T, D>, Heating<T>, T)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
+}
+
+#[inline(always)]
+fn pass_b_body<T, const D: usize, K, B, V, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,

@@ -6,7 +6,7 @@
 
 use crate::boundary::{BoundaryModel, Monaghan1994, Morris1997, Reflective, WallParams};
 use crate::case::{
-    BoundaryName, Case, CaseError, KernelName, Precision, ViscosityName, ViscousStepName,
+    BoundaryName, Case, CaseError, KernelName, Precision, SimdName, ViscosityName, ViscousStepName,
 };
 use crate::eos::{Stiffness, Tait};
 use crate::implicit::ViscousStep;
@@ -15,6 +15,7 @@ use crate::output::{self, CsvSeries, OutputError, ParticleFrame, PictureStyle, V
 use crate::physics::{ArtificialViscosity, Physics};
 use crate::profile::{Profile, Region, Source, GRID_PER_SPACING};
 use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
+use crate::simd::Simd;
 use crate::solver::{EnergyBudget, Parallelism, Solver, StepError, TimeStepping};
 use crate::surface::SurfaceTreatment;
 use crate::viscosity::Viscosity;
@@ -124,6 +125,8 @@ pub struct RunSummary {
     pub neighbour_builds: u64,
     /// Worker threads.
     pub threads: usize,
+    /// The vector instructions the hot loops ran: "avx2" or "baseline".
+    pub simd: String,
     /// "f32" or "f64".
     pub precision: String,
     /// 2 or 3.
@@ -412,6 +415,10 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         ViscousStepName::Implicit => ViscousStep::Implicit,
     };
     solver.neighbour_skin = T::lit(case.neighbours.skin);
+    solver.simd = match case.simd {
+        SimdName::Auto => Simd::Auto,
+        SimdName::Off => Simd::Off,
+    };
     solver.surface = SurfaceTreatment {
         detect: case.surface.detect,
         h_factor: T::lit(case.surface.h_factor),
@@ -847,6 +854,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         neighbours_per_particle: solver.pair_interactions as f64
             / (solver.steps.max(1) as f64 * n.max(1) as f64),
         threads: solver.threads(),
+        simd: solver.simd.active().into(),
         precision: T::NAME.into(),
         dimension: D,
         kernel: K::NAME.into(),

@@ -7,6 +7,7 @@ use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity};
 use crate::particles::Particles;
 use crate::physics::{self, Fields, Physics, StepBounds, WallPower};
+use crate::simd::Simd;
 use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
@@ -336,6 +337,9 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// The pair passes evaluate fluid–fluid pairs in vector lanes (see
     /// [`Fields::lanes`]); on by default, off only for comparisons.
     pub pair_lanes: bool,
+    /// Whether the pair passes and the list filter may run their AVX2 copies
+    /// ([`crate::simd`]); the results are the same bits either way.
+    pub simd: Simd,
     reordered_at: u64,
     /// Free-surface detection and treatment (SPEC §7); off by default. See
     /// [`Solver::evaluate_rates`] for when flags, pressure and `h` change.
@@ -407,6 +411,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             reorder_every: 25,
             neighbour_skin: T::lit(DEFAULT_SKIN),
             pair_lanes: true,
+            simd: Simd::Auto,
             reordered_at: 0,
             surface: SurfaceTreatment::default(),
             viscous_step: ViscousStep::Explicit,
@@ -592,6 +597,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             ..
         } = self;
         let skin = self.neighbour_skin;
+        neighbours.simd = self.simd;
         par.install(|| neighbours.update(&p.x, &p.h, p.n_fluid, support, skin, periodic))
             .map_err(|source| StepError::Grid { time, source })?;
         self.pair_interactions += self.neighbours.pair_count() as u64;
@@ -744,6 +750,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             walls: &self.walls,
             periodic: &self.periodic,
             lanes: self.pair_lanes,
+            simd: self.simd,
         }
     }
 

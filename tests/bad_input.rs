@@ -317,3 +317,11 @@ fn unknown_key_in_surface() {
     );
     rejects(DAM_BREAK_WET_BED, &[("surface.k", "2")], "surface.k");
 }
+
+#[test]
+fn unknown_simd_setting() {
+    let err = rejects("simd = \"avx512\"\n", &[], "simd");
+    assert!(err.to_string().contains("allowed: auto, off"), "{err}");
+    rejects("simd = true\n", &[], "simd");
+    rejects(DAM_BREAK_WET_BED, &[("simd", "sse")], "simd");
+}

@@ -2,24 +2,27 @@
 //! wet-bed dam break (cubic spline, Morris walls, tensor viscosity, moving gate),
 //! stepped 100 times on one thread and on two, must give bitwise-identical
 //! positions, velocities, densities, pressures, thermal energies, energy budget,
-//! smoothing lengths, free-surface flags, times and pair counts.
+//! smoothing lengths, free-surface flags, times and pair counts. The same holds
+//! between the AVX2 copies of the hot loops and the baseline ones (`sphlab::simd`).
 
 use sphlab::boundary::Morris1997;
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
 use sphlab::kernel::CubicSpline;
 use sphlab::run::build_solver;
+use sphlab::simd::Simd;
 use sphlab::solver::Solver;
 use sphlab::Real;
 
 const STEPS: u64 = 100;
 
-fn coarse_dam_break<T: Real>(threads: usize) -> Solver<T, 2, CubicSpline, Morris1997> {
+fn coarse_dam_break<T: Real>(threads: usize, simd: Simd) -> Solver<T, 2, CubicSpline, Morris1997> {
     let overrides = [("resolution.preset".to_string(), "coarse".to_string())];
     let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
         .expect("shipped case is valid");
     let (mut solver, _) =
         build_solver::<T, 2, CubicSpline, Morris1997>(&case, threads).expect("solver builds");
     assert_eq!(solver.threads(), threads);
+    solver.simd = simd;
     for _ in 0..STEPS {
         solver
             .step(case.time.end)
@@ -56,31 +59,60 @@ fn fingerprint<T: Real>(
 }
 
 fn check_bitwise<T: Real>() {
-    let one = coarse_dam_break::<T>(1);
-    let two = coarse_dam_break::<T>(2);
+    let one = coarse_dam_break::<T>(1, Simd::Auto);
+    let two = coarse_dam_break::<T>(2, Simd::Auto);
+    assert_same(&one, &two, "1 and 2 threads");
+}
+
+/// Both runs must have moved something, or the comparison proves nothing, and
+/// every entry of their [`fingerprint`]s must be equal.
+fn assert_same<T: Real>(
+    a: &Solver<T, 2, CubicSpline, Morris1997>,
+    b: &Solver<T, 2, CubicSpline, Morris1997>,
+    between: &str,
+) {
     println!(
-        "determinism {}: {} fluid + {} boundary particles, {} steps to t = {:.5} s, {} pair interactions",
+        "determinism {} ({between}): {} fluid + {} boundary particles, {} steps to t = {:.5} s, {} pair interactions",
         T::NAME,
-        one.particles.n_fluid,
-        one.particles.n_boundary(),
-        one.steps,
-        one.time,
-        one.pair_interactions
+        a.particles.n_fluid,
+        a.particles.n_boundary(),
+        a.steps,
+        a.time,
+        a.pair_interactions
     );
-    // The run must have moved something, or the comparison proves nothing.
-    let moving = (0..one.particles.n_fluid)
-        .filter(|&i| one.particles.v[i].norm().to_f64() > 1e-3)
+    let moving = (0..a.particles.n_fluid)
+        .filter(|&i| a.particles.v[i].norm().to_f64() > 1e-3)
         .count();
     assert!(moving > 100, "only {moving} fluid particles are moving");
-    for ((name, a), (_, b)) in fingerprint(&one).into_iter().zip(fingerprint(&two)) {
-        assert_eq!(a.len(), b.len(), "{name}: lengths differ");
-        if let Some(k) = (0..a.len()).find(|&k| a[k] != b[k]) {
+    for ((name, x), (_, y)) in fingerprint(a).into_iter().zip(fingerprint(b)) {
+        assert_eq!(x.len(), y.len(), "{name}: lengths differ");
+        if let Some(k) = (0..x.len()).find(|&k| x[k] != y[k]) {
             panic!(
-                "{name} differs between 1 and 2 threads at entry {k}: {:#x} vs {:#x}",
-                a[k], b[k]
+                "{name} differs between {between} at entry {k}: {:#x} vs {:#x}",
+                x[k], y[k]
             );
         }
     }
+}
+
+/// The AVX2 copies against the baseline ones, on one thread. On a CPU without AVX2
+/// and FMA both runs take the baseline copies and the test shows nothing; it says
+/// which it compared.
+fn check_simd<T: Real>() {
+    println!("simd auto runs the {} copies here", Simd::Auto.active());
+    let wide = coarse_dam_break::<T>(1, Simd::Auto);
+    let baseline = coarse_dam_break::<T>(1, Simd::Off);
+    assert_same(&wide, &baseline, "the AVX2 and the baseline copies");
+}
+
+#[test]
+fn dam_break_f64_is_bitwise_identical_with_and_without_avx2() {
+    check_simd::<f64>();
+}
+
+#[test]
+fn dam_break_f32_is_bitwise_identical_with_and_without_avx2() {
+    check_simd::<f32>();
 }
 
 #[test]

@@ -215,6 +215,26 @@ names! {
     }
 }
 
+names! {
+    /// Which vector instructions the hot loops may use (`simd`); see [`crate::simd`].
+    pub enum SimdName {
+        /// AVX2 with FMA where the CPU has both, else the baseline (the default).
+        Auto => "auto",
+        /// The baseline instructions always (SSE2 on x86-64), for comparisons.
+        Off => "off",
+    }
+}
+
+impl SimdName {
+    fn is_auto(&self) -> bool {
+        *self == Self::Auto
+    }
+
+    const fn auto() -> Self {
+        Self::Auto
+    }
+}
+
 impl ViscousStepName {
     fn is_explicit(&self) -> bool {
         *self == Self::Explicit
@@ -291,6 +311,10 @@ pub struct Case {
     pub viscosity: ViscosityName,
     /// Worker threads; 0 means all cores.
     pub threads: usize,
+    /// Vector instructions of the hot loops. Left out of the serialised case when
+    /// `auto`, so the settings of existing runs read as before.
+    #[serde(default = "SimdName::auto", skip_serializing_if = "SimdName::is_auto")]
+    pub simd: SimdName,
     /// Tank and initial water.
     pub geometry: Geometry,
     /// Particle spacing and smoothing length.

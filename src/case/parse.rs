@@ -20,6 +20,7 @@ const TOP: &[&str] = &[
     "boundary",
     "viscosity",
     "threads",
+    "simd",
     "geometry",
     "resolution",
     "fluid",
@@ -402,6 +403,8 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         )
     })?;
 
+    let simd = top.name_or("simd", super::SimdName::Auto)?;
+
     let mut s = top.section("resolution", RESOLUTION)?;
     let preset = s.name_or("preset", super::Preset::Medium)?;
     let particles_per_depth = match s.opt_int("particles_per_depth")? {
@@ -525,6 +528,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
         boundary,
         viscosity,
         threads,
+        simd,
         geometry,
         resolution,
         fluid,

@@ -44,6 +44,7 @@ fn defaults_are_the_papers() {
     assert_eq!(case.boundary, BoundaryName::Morris);
     assert_eq!(case.viscosity, ViscosityName::Tensor);
     assert_eq!(case.threads, 0);
+    assert_eq!(case.simd, SimdName::Auto);
     let Geometry::DamBreak(g) = &case.geometry else {
         panic!("default geometry is a dam break");
     };
@@ -249,6 +250,7 @@ fn names_round_trip() {
     check::<GeometryKind>();
     check::<Preset>();
     check::<Stiffness>();
+    check::<SimdName>();
     assert_eq!(
         KernelName::allowed(),
         "cubic_spline, wendland_c2, quintic_spline"

@@ -149,6 +149,9 @@ pub struct PerfReport {
     pub end_time: f64,
     /// Cores the operating system offers.
     pub available_cores: usize,
+    /// The vector instructions the hot loops ran (`sphlab::simd`): "avx2" or
+    /// "baseline".
+    pub simd: String,
     /// `/proc/loadavg` (1, 5, 15 min) before the first run, where readable.
     pub load_before: Option<String>,
     /// The dam-break runs.
@@ -446,6 +449,7 @@ pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
     Ok(PerfReport {
         end_time: opts.end_time,
         available_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        simd: sphlab::simd::Simd::Auto.active().into(),
         load_before,
         rows,
         scaling,
@@ -472,14 +476,15 @@ const PEERS: [(&str, f64); 3] = [
 pub fn markdown(r: &PerfReport) -> String {
     let mut md = String::from("# Throughput\n\n");
     md += &format!(
-        "Default wet-bed dam break to t = {} s (VTK frame every 0.02 s), {} cores, load \
-         average before the runs: {}. Particle-steps/s = (fluid + boundary) · steps / \
+        "Default wet-bed dam break to t = {} s (VTK frame every 0.02 s), {} cores, {} \
+         instructions in the hot loops, load average before the runs: {}. Particle-steps/s = (fluid + boundary) · steps / \
          solver seconds; interactions = neighbour-list entries evaluated. Work \
          \"shipped\" is the case as shipped (tensor viscosity, free-surface treatment \
          every step); \"wcsph\" is the peers' work (artificial viscosity only, no \
          surface treatment).\n\n",
         r.end_time,
         r.available_cores,
+        r.simd,
         r.load_before.as_deref().unwrap_or("unknown"),
     );
     md += "| work | preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";

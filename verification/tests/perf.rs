@@ -25,6 +25,7 @@ fn throughput_report_runs_and_counts() {
     let report = perf::PerfReport {
         end_time: 0.002,
         available_cores: 1,
+        simd: "baseline".into(),
         load_before: None,
         rows: vec![row, wcsph],
         scaling: vec![lattice],
@@ -33,6 +34,7 @@ fn throughput_report_runs_and_counts() {
     let md = perf::markdown(&report);
     assert!(md.contains("| shipped | coarse | f64 | 1 |"), "{md}");
     assert!(md.contains("| wcsph | coarse | f64 | 1 |"), "{md}");
+    assert!(md.contains("baseline instructions"), "{md}");
     let json = serde_json::to_value(&report).expect("serialises");
     for key in [
         "precision",
