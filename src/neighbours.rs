@@ -211,7 +211,7 @@ pub struct Neighbours<T: Real, const D: usize> {
     skin: T,
     /// Builds of the grid so far (by [`Self::rebuild`] or [`Self::update`]).
     pub builds: u64,
-    /// Whether the hot loops may run their AVX2 code.
+    /// Whether the filter and the build may run their AVX2 copies ([`crate::simd`]).
     pub simd: Simd,
 }
 

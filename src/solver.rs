@@ -337,8 +337,9 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// The pair passes evaluate fluid–fluid pairs in vector lanes (see
     /// [`Fields::lanes`]); on by default, off only for comparisons.
     pub pair_lanes: bool,
-    /// Whether the pair passes and the list filter may run their AVX2 copies
-    /// ([`crate::simd`]); the results are the same bits either way.
+    /// Whether the pair passes and the neighbour lists' filter and build may run
+    /// their AVX2 copies ([`crate::simd`]); the results are the same bits either
+    /// way. Handed to [`Neighbours::simd`] before each update.
     pub simd: Simd,
     reordered_at: u64,
     /// Free-surface detection and treatment (SPEC §7); off by default. See
