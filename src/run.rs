@@ -16,7 +16,7 @@ use crate::physics::{ArtificialViscosity, Physics};
 use crate::profile::{Profile, Region, Source, GRID_PER_SPACING};
 use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
 use crate::simd::Simd;
-use crate::solver::{EnergyBudget, Parallelism, Solver, StepError, TimeStepping};
+use crate::solver::{EnergyBudget, Parallelism, PhaseSeconds, Solver, StepError, TimeStepping};
 use crate::surface::SurfaceTreatment;
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
@@ -123,6 +123,9 @@ pub struct RunSummary {
     pub neighbours_per_particle: f64,
     /// Builds of the neighbour grid (once per step without a Verlet skin).
     pub neighbour_builds: u64,
+    /// Where the time went: the solver's phases (their sum is about
+    /// `solver_seconds`) and the output \[s\].
+    pub phase_seconds: PhaseSeconds,
     /// Worker threads.
     pub threads: usize,
     /// The vector instructions the hot loops ran: "avx2" or "baseline".
@@ -713,6 +716,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
 
     let bar = progress_bar(opts.progress, end);
     let mut solver_seconds = 0.0;
+    let mut output_seconds = 0.0;
     let initial_energy = solver.energy();
     let mut max_deviation: f64 = 0.0;
     let mut emit = |solver: &Solver<T, D, K, B>,
@@ -775,7 +779,9 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         Ok(())
     };
 
+    let t0 = Instant::now();
     emit(&solver, &mut pictures, true, false)?;
+    output_seconds += t0.elapsed().as_secs_f64();
     next_frame += 1;
     let mut failure = None;
     while solver.time < end - 1e-12 {
@@ -814,7 +820,9 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         if snapshot_due {
             next_snapshot += 1;
         }
+        let t0 = Instant::now();
         emit(&solver, &mut pictures, frame_due, snapshot_due)?;
+        output_seconds += t0.elapsed().as_secs_f64();
         if let Some(g) = gate_check.as_mut() {
             if g.speed * solver.time > g.depth + 2.0 * dx {
                 g.worst = g.worst.max(stuck_to_gate(&solver, g.x, g.depth, dx).len());
@@ -851,6 +859,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         pair_interactions_per_second: solver.pair_interactions as f64 / solver_seconds.max(1e-9),
         particle_steps_per_second: (n as f64) * solver.steps as f64 / solver_seconds.max(1e-9),
         neighbour_builds: solver.neighbours.builds,
+        phase_seconds: solver.phase_times.seconds(output_seconds),
         neighbours_per_particle: solver.pair_interactions as f64
             / (solver.steps.max(1) as f64 * n.max(1) as f64),
         threads: solver.threads(),

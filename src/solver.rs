@@ -13,8 +13,11 @@ use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosit
 use crate::{Real, Vector};
 use rayon::prelude::*;
 
-/// Default [`Solver::neighbour_skin`]: a tenth of the support radius.
-pub const DEFAULT_SKIN: f64 = 0.1;
+/// Default [`Solver::neighbour_skin`]: 0.15 of the support radius. Against 0.1 it
+/// cuts the neighbour phase of the fine wcsph dam break (1 thread) from 1.72 to
+/// 1.43 s (builds every 9 steps instead of 6; the longer lists cost less than the
+/// builds saved); 0.2 measured no better.
+pub const DEFAULT_SKIN: f64 = 0.15;
 use std::marker::PhantomData;
 
 /// How many threads the passes use: a runtime value. Results do not depend on it.
@@ -103,6 +106,31 @@ pub struct PhaseTimes {
     pub forces: std::time::Duration,
     /// Δt, the predictor–corrector update, the equation of state and the checks.
     pub integration: std::time::Duration,
+}
+
+impl PhaseTimes {
+    /// The times in seconds, with `output` seconds of writing measured by the caller.
+    pub fn seconds(&self, output: f64) -> PhaseSeconds {
+        PhaseSeconds {
+            neighbours: self.neighbours.as_secs_f64(),
+            forces: self.forces.as_secs_f64(),
+            integration: self.integration.as_secs_f64(),
+            output,
+        }
+    }
+}
+
+/// Wall-clock seconds per phase of a run: [`PhaseTimes`] and the output.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PhaseSeconds {
+    /// Reordering by cell and the neighbour grid and lists.
+    pub neighbours: f64,
+    /// The pair passes and the free-surface treatment.
+    pub forces: f64,
+    /// Δt, the predictor–corrector update, the equation of state and the checks.
+    pub integration: f64,
+    /// Writing the frames, snapshots and time series.
+    pub output: f64,
 }
 
 /// Which limit set the latest Δt.

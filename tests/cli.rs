@@ -302,6 +302,25 @@ fn good_short_run_writes_every_output() {
     assert_eq!(summary["precision"], "f64");
     assert_eq!(summary["kernel"], "cubic_spline");
     assert_eq!(summary["boundary"], "morris");
+    // The solver's phases are timed inside its steps, so they cannot add up to more
+    // than the solver seconds (a phase timed twice, or one timed outside the steps,
+    // would); the output is timed outside them, within the wall time.
+    let phase = |name: &str| {
+        summary["phase_seconds"][name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("phase_seconds.{name} is not a number:\n{text}"))
+    };
+    let phases = ["neighbours", "forces", "integration"].map(phase);
+    assert!(
+        phases.iter().all(|&t| t > 0.0),
+        "a phase took no time: {text}"
+    );
+    let solver = number("solver_seconds");
+    assert!(
+        phases.iter().sum::<f64>() <= solver,
+        "phases exceed solver_seconds: {text}"
+    );
+    assert!(phase("output") > 0.0 && phase("output") + solver <= number("wall_seconds"));
 
     assert!(out.join("particles.pvd").is_file(), "no particles.pvd");
     let has = |folder: &Path, extension: &str| {

@@ -500,7 +500,7 @@ pub(super) fn build(root: Table) -> Result<Case, CaseError> {
 
     let mut s = top.section("neighbours", NEIGHBOURS)?;
     let neighbours = Neighbours {
-        skin: s.f64_or("skin", 0.1)?,
+        skin: s.f64_or("skin", crate::solver::DEFAULT_SKIN)?,
     };
     s.finish()?;
 

@@ -31,24 +31,11 @@ use sphlab::output::VtkSeries;
 use sphlab::physics::Physics;
 use sphlab::run::{build_solver, dispatch, frame_of, RunError, SolverTypes};
 use sphlab::scene::PeriodicBox;
-use sphlab::solver::{Parallelism, Solver, TimeStepping};
+use sphlab::solver::{Parallelism, PhaseSeconds, Solver, TimeStepping};
 use sphlab::viscosity::Viscosity;
 use sphlab::Real;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Seconds per phase of a run.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct PhaseSeconds {
-    /// Reordering, neighbour grid and lists.
-    pub neighbours: f64,
-    /// The pair passes.
-    pub forces: f64,
-    /// Δt, the update, the equation of state and the checks.
-    pub integration: f64,
-    /// Writing the VTK frames.
-    pub output: f64,
-}
 
 /// Which physics a dam-break row runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -286,18 +273,6 @@ impl SolverTypes for DamBreak<'_> {
     }
 }
 
-fn phases<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
-    s: &Solver<T, D, K, B>,
-    output: f64,
-) -> PhaseSeconds {
-    PhaseSeconds {
-        neighbours: s.phase_times.neighbours.as_secs_f64(),
-        forces: s.phase_times.forces.as_secs_f64(),
-        integration: s.phase_times.integration.as_secs_f64(),
-        output,
-    }
-}
-
 fn summarise<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     s: &Solver<T, D, K, B>,
     solver_seconds: f64,
@@ -319,7 +294,7 @@ fn summarise<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         interactions_per_s: s.pair_interactions as f64 / seconds,
         neighbours_per_particle: s.pair_interactions as f64
             / (s.steps.max(1) as f64 * n.max(1) as f64),
-        phase_seconds: phases(s, output),
+        phase_seconds: s.phase_times.seconds(output),
         bytes_per_particle: 0.0,
         kinetic_energy: 0.0,
     }
@@ -392,7 +367,7 @@ pub fn lattice_row<T: Real, const D: usize>(
         particle_steps_per_s: ps / seconds,
         interactions_per_s: s.pair_interactions as f64 / seconds,
         neighbours_per_particle: s.pair_interactions as f64 / ps,
-        phase_seconds: phases(&s, 0.0),
+        phase_seconds: s.phase_times.seconds(0.0),
         bytes_per_particle: s.heap_bytes() as f64 / n as f64,
     })
 }
