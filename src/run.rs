@@ -724,6 +724,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
                     frame_due: bool,
                     snapshot_due: bool|
      -> Result<(), RunError> {
+        let writing = Instant::now();
         let d = diagnostics(solver, front_height);
         let e = &d.energy;
         let deviation = e.deviation_percent(&initial_energy);
@@ -776,12 +777,11 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             let path = out.join("surface").join(surface_file_name(solver.time));
             profile_of(solver, case).write_csv(&path)?;
         }
+        output_seconds += writing.elapsed().as_secs_f64();
         Ok(())
     };
 
-    let t0 = Instant::now();
     emit(&solver, &mut pictures, true, false)?;
-    output_seconds += t0.elapsed().as_secs_f64();
     next_frame += 1;
     let mut failure = None;
     while solver.time < end - 1e-12 {
@@ -820,9 +820,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         if snapshot_due {
             next_snapshot += 1;
         }
-        let t0 = Instant::now();
         emit(&solver, &mut pictures, frame_due, snapshot_due)?;
-        output_seconds += t0.elapsed().as_secs_f64();
         if let Some(g) = gate_check.as_mut() {
             if g.speed * solver.time > g.depth + 2.0 * dx {
                 g.worst = g.worst.max(stuck_to_gate(&solver, g.x, g.depth, dx).len());

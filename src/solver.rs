@@ -12,13 +12,13 @@ use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
 use crate::{Real, Vector};
 use rayon::prelude::*;
+use std::marker::PhantomData;
 
 /// Default [`Solver::neighbour_skin`]: 0.15 of the support radius. Against 0.1 it
 /// cuts the neighbour phase of the fine wcsph dam break (1 thread) from 1.72 to
 /// 1.43 s (builds every 9 steps instead of 6; the longer lists cost less than the
 /// builds saved); 0.2 measured no better.
 pub const DEFAULT_SKIN: f64 = 0.15;
-use std::marker::PhantomData;
 
 /// How many threads the passes use: a runtime value. Results do not depend on it.
 #[derive(Debug)]
