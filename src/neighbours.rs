@@ -5,9 +5,11 @@
 //! every reach widened by a skin, and the candidates it lists are kept until some
 //! particle may have crossed the skin (its displacement plus the growth of its reach
 //! exceeds half of it); every step the lists are the kept candidates still within
-//! reach. They hold the same pairs as a fresh build, in the order of the last build
-//! except that a fluid particle's fluid neighbours of its own smoothing length come
-//! first ([`ChunkNeighbours::same_h`]).
+//! reach. A particle whose reach alone outgrew the skin (a new surface particle's
+//! doubled `h`) gets its candidates widened in place, without a build. The lists hold
+//! the same pairs as a fresh build, in the order of the last build (widened
+//! candidates after the others of their kind) except that a fluid particle's fluid
+//! neighbours of its own smoothing length come first ([`ChunkNeighbours::same_h`]).
 //!
 //! Cells are one support radius of the smallest particles wide (`SUPPORT · h_min`, or
 //! a third of the largest reach when smoothing lengths differ more than threefold),
@@ -34,6 +36,10 @@ use rayon::prelude::*;
 
 /// Particles per chunk of the neighbour lists and of every parallel pass.
 pub const CHUNK: usize = 256;
+
+/// [`Neighbours::update`] widens the candidates of grown particles in place while at
+/// most one particle in this many grew; more, and it builds the grid.
+pub const WIDEN_AT_MOST: usize = 16;
 
 /// Why the neighbour grid could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -209,8 +215,21 @@ pub struct Neighbours<T: Real, const D: usize> {
     built_h: Vec<T>,
     built_n_fluid: usize,
     skin: T,
+    // The largest of `built_h`, which the grid's stencil must reach for.
+    built_h_max: T,
+    // Scratch for `widen_candidates`: the grown particles, the pairs to add (each
+    // both ways), a stamp per particle marking the listed ones, and a chunk's new
+    // candidates.
+    grown: Vec<u32>,
+    added: Vec<(u32, u32)>,
+    listed: Vec<u32>,
+    stamp: u32,
+    widened: ChunkNeighbours,
     /// Builds of the grid so far (by [`Self::rebuild`] or [`Self::update`]).
     pub builds: u64,
+    /// Times [`Self::update`] widened the candidates of particles whose reach grew,
+    /// instead of a build.
+    pub widenings: u64,
     /// Whether the filter and the build may run their AVX2 copies ([`crate::simd`]).
     pub simd: Simd,
 }
@@ -239,6 +258,9 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             + self.sorted_x.capacity() * size_of::<Vector<T, D>>()
             + (self.sorted_h.capacity() + self.cell_hmax.capacity()) * size_of::<T>()
             + self.reach_cells.capacity() * size_of::<usize>()
+            + (self.grown.capacity() + self.listed.capacity()) * size_of::<u32>()
+            + self.added.capacity() * size_of::<(u32, u32)>()
+            + (self.widened.start.capacity() + self.widened.list.capacity()) * size_of::<u32>()
     }
 
     /// Rebuilds the grid and the lists for positions `x`, smoothing lengths `h`,
@@ -281,7 +303,9 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     /// have come from beyond the skin into the support (each particle's displacement
     /// since the build, plus the growth of its reach, at most half the skin). Between
     /// builds the lists are the kept candidates still within reach, in the order of
-    /// the build. Returns whether the grid was built.
+    /// the build. When only the reach of a few particles outgrew the skin (the surface
+    /// treatment doubles a new surface particle's `h`), their candidates are widened
+    /// in place instead ([`Self::widenings`]). Returns whether the grid was built.
     ///
     /// A skin factor of 0, or a periodic axis too short for the widened reach, builds
     /// the grid every call, as [`Self::rebuild`] does.
@@ -304,7 +328,9 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 .map(|()| true);
         }
         let current = self.is_current(x, h, n_fluid, support, periodic);
-        if !current {
+        let widened = !current && self.widen_grown(x, h, n_fluid, support, periodic);
+        let build = !current && !widened;
+        if build {
             let h_range = smoothing_length_range(h);
             let skin = skin_factor * support * h_range.0;
             let mut candidates = std::mem::take(&mut self.candidates);
@@ -337,9 +363,231 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             self.built_x.extend_from_slice(x);
             self.built_h.clear();
             self.built_h.extend_from_slice(h);
+            self.built_h_max = h_range.1;
         }
         self.keep_within_reach(x, h, n_fluid, support, periodic);
-        Ok(!current)
+        Ok(build)
+    }
+
+    /// Brings the candidates up to date without a build when they stopped being
+    /// current only because some particles' reach grew (the surface treatment's
+    /// enlarged `h`) while every particle moved at most half the skin
+    /// ([`Self::is_current`]'s limit): each grown particle gets, for its new `h`,
+    /// the candidates a build at the build's positions would list, and is added to
+    /// theirs. Returns false, with nothing changed, where a build is needed instead:
+    /// a particle moved too far, more than one particle in [`WIDEN_AT_MOST`] grew, or
+    /// the grid's stencil is too short for the new reach.
+    fn widen_grown(
+        &mut self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        periodic: &Periodicity<T, D>,
+    ) -> bool {
+        let n = x.len();
+        if n == 0
+            || self.built_x.len() != n
+            || self.built_n_fluid != n_fluid
+            || self.dims.len() != D
+        {
+            return false;
+        }
+        let half_support = support * T::lit(0.5);
+        let limit = self.skin * T::lit(0.5 * 0.95);
+        let most = n / WIDEN_AT_MOST;
+        let mut grown = std::mem::take(&mut self.grown);
+        grown.clear();
+        let mut h_max = self.built_h_max;
+        let mut possible = true;
+        for (i, (x_i, built_x_i)) in x.iter().zip(&self.built_x).enumerate() {
+            let moved = periodic.separation(x_i, built_x_i).norm();
+            let growth = half_support * (h[i] - self.built_h[i]).max(T::zero());
+            if moved + growth <= limit {
+                continue;
+            }
+            // A displacement that is not finite fails here too, so the build reports it.
+            if !moved.finite() || moved > limit || grown.len() >= most {
+                possible = false;
+                break;
+            }
+            grown.push(i as u32);
+            h_max = h_max.max(h[i]);
+        }
+        // The build's stencil spans `reach_cells[k]` cells of `width[k]` each way.
+        let reach = support * h_max + self.skin;
+        possible &= (0..D).all(|k| reach <= T::count(self.reach_cells[k]) * self.width[k]);
+        if possible {
+            self.widen_candidates(&grown, h, n_fluid, half_support, periodic);
+            self.built_h_max = h_max;
+            self.widenings += 1;
+        }
+        self.grown = grown;
+        possible
+    }
+
+    /// [`Self::widen_grown`]'s work for the particles `grown`, one after the other:
+    /// the new `h` goes into `built_h`, and every particle of the stencil around the
+    /// build's cell that is within `support · h_ij + skin` (build positions and
+    /// smoothing lengths) and not yet a candidate is added, both ways. The additions
+    /// keep the build's layout: a fluid particle's fluid candidates first.
+    fn widen_candidates(
+        &mut self,
+        grown: &[u32],
+        h: &[T],
+        n_fluid: usize,
+        half_support: T,
+        periodic: &Periodicity<T, D>,
+    ) {
+        let mut added = std::mem::take(&mut self.added);
+        let mut listed = std::mem::take(&mut self.listed);
+        added.clear();
+        listed.resize(h.len(), 0);
+        for &g in grown {
+            let g = g as usize;
+            self.built_h[g] = h[g];
+            self.stamp = self.stamp.wrapping_add(1);
+            if self.stamp == 0 {
+                listed.fill(0);
+                self.stamp = 1;
+            }
+            let stamp = self.stamp;
+            for &j in self.candidates[g / CHUNK].of(g % CHUNK) {
+                listed[j as usize] = stamp;
+            }
+            for &(a, b) in &added {
+                if a as usize == g {
+                    listed[b as usize] = stamp;
+                }
+            }
+            let (x_g, h_g) = (self.built_x[g], self.built_h[g]);
+            let boundary_g = g >= n_fluid;
+            let home = self.cell_coords(&x_g);
+            self.for_each_stencil_cell(&home, periodic, |cell| {
+                let run = self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize;
+                for (&j, x_j) in self.sorted[run.clone()].iter().zip(&self.sorted_x[run]) {
+                    let ju = j as usize;
+                    if ju == g || (boundary_g && ju >= n_fluid) || listed[ju] == stamp {
+                        continue;
+                    }
+                    let reach = half_support * (h_g + self.built_h[ju]) + self.skin;
+                    if periodic.separation(&x_g, x_j).norm_squared() <= reach * reach {
+                        added.push((g as u32, j));
+                        added.push((j, g as u32));
+                    }
+                }
+            });
+        }
+        // Each particle's additions in index order, chunk by chunk.
+        added.sort_unstable();
+        let mut at = 0;
+        while at < added.len() {
+            let c = added[at].0 as usize / CHUNK;
+            let end = at + added[at..].partition_point(|&(a, _)| a as usize / CHUNK == c);
+            self.widen_chunk(c, &added[at..end], n_fluid);
+            at = end;
+        }
+        self.added = added;
+        self.listed = listed;
+    }
+
+    /// Rewrites chunk `c`'s candidates with `additions` (owner, candidate), sorted by
+    /// owner: each owner's fluid additions after its fluid candidates, its boundary
+    /// additions at the end.
+    fn widen_chunk(&mut self, c: usize, additions: &[(u32, u32)], n_fluid: usize) {
+        let out = &mut self.widened;
+        let cand = &mut self.candidates[c];
+        out.start.clear();
+        out.list.clear();
+        out.start.push(0);
+        let mut next = 0;
+        for k in 0..cand.start.len() - 1 {
+            let i = (c * CHUNK + k) as u32;
+            let old = cand.of(k);
+            let first = next;
+            while next < additions.len() && additions[next].0 == i {
+                next += 1;
+            }
+            let new = &additions[first..next];
+            let fluid = |j: u32| (j as usize) < n_fluid;
+            let fluid_end = old.partition_point(|&j| fluid(j));
+            out.list.extend_from_slice(&old[..fluid_end]);
+            out.list
+                .extend(new.iter().map(|&(_, j)| j).filter(|&j| fluid(j)));
+            out.list.extend_from_slice(&old[fluid_end..]);
+            out.list
+                .extend(new.iter().map(|&(_, j)| j).filter(|&j| !fluid(j)));
+            out.start.push(out.list.len() as u32);
+        }
+        cand.start.clear();
+        cand.start.extend_from_slice(&out.start);
+        cand.list.clear();
+        cand.list.extend_from_slice(&out.list);
+    }
+
+    /// Calls `visit` with every cell of the full stencil around the cell at `home`
+    /// (`reach_cells[k]` each way along axis `k`, wrapped on periodic axes), each once.
+    fn for_each_stencil_cell(
+        &self,
+        home: &[usize; D],
+        periodic: &Periodicity<T, D>,
+        mut visit: impl FnMut(usize),
+    ) {
+        let mut offset = [0i64; D];
+        for (o, &r) in offset.iter_mut().zip(&self.reach_cells) {
+            *o = -(r as i64);
+        }
+        loop {
+            let mut c = [0usize; D];
+            let mut in_grid = true;
+            for k in 0..D {
+                let Some(ck) = self.offset_coord(k, home[k], offset[k], periodic) else {
+                    in_grid = false;
+                    break;
+                };
+                c[k] = ck;
+            }
+            if in_grid {
+                visit(self.linear(&c));
+            }
+            if !self.next_offset(&mut offset, 0..D) {
+                return;
+            }
+        }
+    }
+
+    /// The cell coordinate `offset` cells from `home` along axis `k`: wrapped on a
+    /// periodic axis, `None` beyond either end of an open one.
+    #[inline(always)]
+    fn offset_coord(
+        &self,
+        k: usize,
+        home: usize,
+        offset: i64,
+        periodic: &Periodicity<T, D>,
+    ) -> Option<usize> {
+        let n_k = self.dims[k] as i64;
+        let c = home as i64 + offset;
+        if periodic.axes[k].is_some() {
+            Some(c.rem_euclid(n_k) as usize)
+        } else {
+            (0..n_k).contains(&c).then_some(c as usize)
+        }
+    }
+
+    /// Advances `offset` to the next stencil offset, counting along `axes` (the first
+    /// fastest), each within `±reach_cells`; false once every offset has been visited.
+    #[inline(always)]
+    fn next_offset(&self, offset: &mut [i64; D], axes: impl Iterator<Item = usize>) -> bool {
+        for k in axes {
+            let r = self.reach_cells[k] as i64;
+            if offset[k] < r {
+                offset[k] += 1;
+                return true;
+            }
+            offset[k] = -r;
+        }
+        false
     }
 
     /// Forgets the Verlet lists, so the next [`Self::update`] builds the grid: for
@@ -666,15 +914,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             let mut in_grid = true;
             let mut across = T::zero();
             for k in 1..D {
-                let n_k = self.dims[k] as i64;
-                let mut ck = home[k] as i64 + offset[k];
-                if periodic.axes[k].is_some() {
-                    ck = ck.rem_euclid(n_k);
-                } else if ck < 0 || ck >= n_k {
+                let Some(ck) = self.offset_coord(k, home[k], offset[k], periodic) else {
                     in_grid = false;
                     break;
-                }
-                c[k] = ck as usize;
+                };
+                c[k] = ck;
                 let g = gap(k, offset[k]);
                 across += g * g;
             }
@@ -707,18 +951,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 }
             }
             // Next row.
-            let mut k = D - 1;
-            loop {
-                if k == 0 {
-                    return;
-                }
-                let r = self.reach_cells[k] as i64;
-                if offset[k] < r {
-                    offset[k] += 1;
-                    break;
-                }
-                offset[k] = -r;
-                k -= 1;
+            if !self.next_offset(&mut offset, (1..D).rev()) {
+                return;
             }
         }
     }
@@ -1187,6 +1421,8 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let (mut builds, mut reuses, mut split_particles) = (0, 0, 0);
+        // Growth past the stencil, where a period of three such reaches allows it.
+        let beyond = periodic_axes.is_empty() || 3.0 * support * 2.5 * h0 < side;
         for step in 0..40 {
             if step > 0 {
                 // A small, uneven move of every fluid particle, wrapped.
@@ -1203,6 +1439,23 @@ mod tests {
                     *hi = 1.5 * h0;
                 }
             }
+            if step == 24 || step == 30 {
+                // A build now, so that only growth makes the next step's lists stale.
+                kept.invalidate();
+            }
+            if step == 25 {
+                // A few more grow to the largest h: the candidates are widened.
+                for hi in h.iter_mut().skip(3).step_by(97) {
+                    *hi = 1.5 * h0;
+                }
+            }
+            if step == 31 && beyond {
+                // A few grow beyond the build's stencil: a build.
+                for hi in h.iter_mut().skip(5).step_by(89) {
+                    *hi = 2.5 * h0;
+                }
+            }
+            let (builds_before, widenings_before) = (kept.builds, kept.widenings);
             let built = kept
                 .update(&x, &h, n_fluid, support, 0.1, &periodic)
                 .unwrap();
@@ -1210,6 +1463,14 @@ mod tests {
                 builds += 1;
             } else {
                 reuses += 1;
+            }
+            assert_eq!(kept.builds - builds_before, u64::from(built), "step {step}");
+            let widened = kept.widenings - widenings_before;
+            if step == 25 {
+                assert_eq!((built, widened), (false, 1), "step {step}");
+            }
+            if step == 31 && beyond {
+                assert_eq!((built, widened), (true, 0), "step {step}");
             }
             fresh.rebuild(&x, &h, n_fluid, support, &periodic).unwrap();
             for i in 0..n {

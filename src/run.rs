@@ -123,6 +123,8 @@ pub struct RunSummary {
     pub neighbours_per_particle: f64,
     /// Builds of the neighbour grid (once per step without a Verlet skin).
     pub neighbour_builds: u64,
+    /// Steps that widened the lists of particles whose `h` grew, instead of a build.
+    pub neighbour_widenings: u64,
     /// Where the time went: the solver's phases (their sum is about
     /// `solver_seconds`) and the output \[s\].
     pub phase_seconds: PhaseSeconds,
@@ -857,6 +859,7 @@ fn run_typed<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         pair_interactions_per_second: solver.pair_interactions as f64 / solver_seconds.max(1e-9),
         particle_steps_per_second: (n as f64) * solver.steps as f64 / solver_seconds.max(1e-9),
         neighbour_builds: solver.neighbours.builds,
+        neighbour_widenings: solver.neighbours.widenings,
         phase_seconds: solver.phase_times.seconds(output_seconds),
         neighbours_per_particle: solver.pair_interactions as f64
             / (solver.steps.max(1) as f64 * n.max(1) as f64),

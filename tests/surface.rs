@@ -10,12 +10,14 @@
 //! - the dam break, run to t = 0.406 s with the treatment on (20 particles across the
 //!   column; the coarse preset under `--ignored`), keeps surface particles at p = 0
 //!   and h = 2 h0 (the others at h0), and flags a plausible fraction of its
-//!   particles; a PNG with the surface marked is written for a look.
+//!   particles; a PNG with the surface marked is written for a look;
+//! - along that dam break, Verlet lists that widen the candidates of new surface
+//!   particles instead of building hold the pairs of a fresh build at every step.
 
 use sphlab::boundary::{Morris1997, Wall};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
 use sphlab::kernel::{CubicSpline, Kernel};
-use sphlab::neighbours::{Neighbours, Periodicity};
+use sphlab::neighbours::{Neighbours, Periodicity, CHUNK};
 use sphlab::output::{render_particles, PictureStyle};
 use sphlab::run::{build_solver, frame_of};
 use sphlab::solver::Parallelism;
@@ -546,4 +548,56 @@ fn detection_cost_on_the_medium_dam_break() {
         100.0 * per_detect / per_step,
         solver.surface_particles()
     );
+}
+
+/// Verlet lists that widen the candidates of newly enlarged surface particles
+/// (`Neighbours::update`) hold, at every step of the dam break with the treatment on
+/// (20 particles across the column, to t = 0.1 s), the pairs a fresh build gives for
+/// the same positions and smoothing lengths; and they do widen, instead of building,
+/// on some steps.
+#[test]
+fn widened_lists_match_fresh_lists_along_the_dam_break() {
+    let overrides = [
+        (
+            "resolution.particles_per_depth".to_string(),
+            "20".to_string(),
+        ),
+        ("time.end".to_string(), "0.1".to_string()),
+    ];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("shipped case is valid");
+    let (mut solver, _) =
+        build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 1).expect("solver builds");
+    let support = CubicSpline::SUPPORT;
+    let skin = case.neighbours.skin;
+    let (mut kept, mut fresh) = (Neighbours::<f64, 2>::default(), Neighbours::default());
+    let (mut steps, mut builds) = (0, 0);
+    solver.in_pool(|s| {
+        while s.time < case.time.end - 1e-12 {
+            s.step(case.time.end).expect("step");
+            steps += 1;
+            let p = &s.particles;
+            let built = kept
+                .update(&p.x, &p.h, p.n_fluid, support, skin, &s.periodic)
+                .expect("lists update");
+            builds += usize::from(built);
+            fresh
+                .rebuild(&p.x, &p.h, p.n_fluid, support, &s.periodic)
+                .expect("lists build");
+            for i in 0..p.len() {
+                let sorted = |grid: &Neighbours<f64, 2>| {
+                    let mut l = grid.chunks[i / CHUNK].of(i % CHUNK).to_vec();
+                    l.sort_unstable();
+                    l
+                };
+                assert_eq!(sorted(&kept), sorted(&fresh), "step {steps}, particle {i}");
+            }
+        }
+    });
+    println!(
+        "{steps} steps, {builds} builds, {} widenings",
+        kept.widenings
+    );
+    assert!(kept.widenings > 0, "no step widened the lists");
+    assert!(builds < steps, "{builds} builds in {steps} steps");
 }
