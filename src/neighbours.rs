@@ -386,11 +386,8 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         periodic: &Periodicity<T, D>,
     ) -> bool {
         let n = x.len();
-        if n == 0
-            || self.built_x.len() != n
-            || self.built_n_fluid != n_fluid
-            || self.dims.len() != D
-        {
+        // Lists from a build (the only ones that set `built_x`) of these particles.
+        if n == 0 || self.built_x.len() != n || self.built_n_fluid != n_fluid {
             return false;
         }
         let half_support = support * T::lit(0.5);
@@ -500,6 +497,7 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         out.start.clear();
         out.list.clear();
         out.start.push(0);
+        let fluid = |j: u32| (j as usize) < n_fluid;
         let mut next = 0;
         for k in 0..cand.start.len() - 1 {
             let i = (c * CHUNK + k) as u32;
@@ -509,7 +507,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 next += 1;
             }
             let new = &additions[first..next];
-            let fluid = |j: u32| (j as usize) < n_fluid;
             let fluid_end = old.partition_point(|&j| fluid(j));
             out.list.extend_from_slice(&old[..fluid_end]);
             out.list
