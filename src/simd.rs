@@ -1,7 +1,8 @@
 //! Which vector instruction sets the hot loops may use.
 //!
-//! The pair passes ([`crate::physics`]) and the neighbour lists' filter and grid
-//! build ([`crate::neighbours`]) are compiled twice: once for the target's baseline
+//! The pair passes ([`crate::physics`]), the neighbour lists' filter and grid build
+//! ([`crate::neighbours`]) and free-surface detection ([`crate::surface`]) are
+//! compiled twice: once for the target's baseline
 //! (SSE2 on x86-64) and once for AVX2 with FMA, through [`multiversion`]. The AVX2 copy
 //! runs where the CPU reports both features at run time (detected once per
 //! process); elsewhere, and with [`Simd::Off`], the baseline copy runs.

@@ -540,9 +540,11 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             detector,
             fresh_surface: fresh,
             physics,
+            simd,
             ..
         } = self;
         fresh.resize(p.len(), false);
+        detector.simd = *simd;
         let input = SurfaceInput {
             n_fluid: p.n_fluid,
             x: &p.x,

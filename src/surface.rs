@@ -51,12 +51,17 @@
 //! ## Cost and determinism
 //! One gather over the neighbour lists, in the lists' fixed chunks, in parallel; each
 //! particle writes only its own flag, so the result does not depend on the number of
-//! threads. Scratch space (arcs, nearby balls) is kept per chunk and reused, so
-//! steady-state detection allocates nothing.
+//! threads. In 2-D the arcs of four discs are computed at once, as vector
+//! instructions (in an AVX2 copy where the CPU has it, as for the pair passes: see
+//! [`crate::simd`]); each lane runs the operations of one disc, so the flags are the
+//! same either way. Scratch space (arcs, nearby balls) is kept per chunk and reused,
+//! so steady-state detection allocates nothing.
 
 use crate::boundary::Wall;
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
+use crate::simd::Simd;
 use crate::{Real, Vector};
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Number of directions sampling the sphere in 3-D (covering radius 10.3°).
@@ -128,6 +133,8 @@ pub struct SurfaceInput<'a, T: Real, const D: usize> {
 struct Scratch<T: Real, const D: usize> {
     /// 2-D: covered pseudo-angle intervals `[start, end]`, none wrapping.
     arcs: Vec<[T; 2]>,
+    /// 2-D: the discs of one batch of [`Discs::cover`].
+    discs: Discs<T>,
     /// 3-D: `x_j − x_i` and `r_j²` of the balls that reach the sphere.
     balls: Vec<(Vector<T, D>, T)>,
 }
@@ -136,6 +143,9 @@ struct Scratch<T: Real, const D: usize> {
 /// [`DIRECTIONS_3D`] directions in 3-D (see the module docs).
 #[derive(Clone, Debug)]
 pub struct Dilts2000<T: Real, const D: usize> {
+    /// Whether detection may run its AVX2 copy ([`crate::simd`]); the flags are
+    /// the same either way.
+    pub simd: Simd,
     directions: Vec<Vector<T, D>>,
     scratch: Vec<Scratch<T, D>>,
 }
@@ -156,6 +166,7 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             Vec::new()
         };
         Self {
+            simd: Simd::Auto,
             directions,
             scratch: Vec::new(),
         }
@@ -183,6 +194,7 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             self.scratch.resize_with(lists.len(), Scratch::default);
         }
         let directions = &self.directions;
+        let wide = self.simd.allows_wide();
         surface
             .par_chunks_mut(CHUNK)
             .zip(lists.par_iter())
@@ -191,16 +203,40 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             .with_max_len(1)
             .for_each(|(c, ((flags, list), scratch))| {
                 let chunk = (c, flags, list, scratch);
-                // Without periodic axes the separation is a plain difference, with
-                // no test per axis and neighbour.
-                if input.periodic.any() {
-                    flag_chunk(input, chunk, directions, |a, b| {
-                        input.periodic.separation(a, b)
-                    });
+                if wide {
+                    flag_chunk_wide(input, chunk, directions);
                 } else {
-                    flag_chunk(input, chunk, directions, |a, b| a - b);
+                    flag_chunk_any(input, chunk, directions);
                 }
             });
+    }
+}
+
+/// [`flag_chunk_any`] compiled for AVX2 and FMA, run where the CPU has them.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn flag_chunk_wide<T: Real, const D: usize>(
+    input: &SurfaceInput<'_, T, D>,
+    chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+    directions: &[Vector<T, D>],
+) {
+    flag_chunk_any(input, chunk, directions);
+}
+
+/// [`flag_chunk`] with the separation for the input's periodic axes.
+#[inline(always)]
+fn flag_chunk_any<T: Real, const D: usize>(
+    input: &SurfaceInput<'_, T, D>,
+    chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+    directions: &[Vector<T, D>],
+) {
+    // Without periodic axes the separation is a plain difference, with no test per
+    // axis and neighbour.
+    if input.periodic.any() {
+        flag_chunk(input, chunk, directions, |a, b| {
+            input.periodic.separation(a, b)
+        });
+    } else {
+        flag_chunk(input, chunk, directions, |a, b| a - b);
     }
 }
 
@@ -218,7 +254,7 @@ fn flag_chunk<T: Real, const D: usize>(
         let i = c * CHUNK + k;
         *flag = i < input.n_fluid
             && if D == 2 {
-                uncovered_arc(input, i, list.of(k), &mut scratch.arcs, &separation)
+                uncovered_arc(input, i, list.of(k), scratch, &separation)
             } else {
                 uncovered_direction(
                     input,
@@ -286,6 +322,7 @@ fn from_pseudo_angle<T: Real>(p: T) -> (T, T) {
 }
 
 /// The part of a circle that a disc covers.
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Cover<T> {
     /// Nothing (or one point).
     None,
@@ -296,9 +333,162 @@ enum Cover<T> {
     Arc(T, T),
 }
 
+/// Discs taken together by [`Discs::cover`]: four, the `f64` lanes of an AVX2
+/// register.
+const DISC_LANES: usize = 4;
+
+/// Up to [`DISC_LANES`] discs `(x_j − x_i, r_j)` of neighbours of one particle, and
+/// what [`disc_covers`] finds for them.
+///
+/// It lives in the per-chunk [`Scratch`], in memory: the lane results are stored
+/// there, and stores are what the compiler's vectoriser starts from.
+#[derive(Clone, Debug, Default)]
+struct Discs<T> {
+    dx: [T; DISC_LANES],
+    dy: [T; DISC_LANES],
+    r: [T; DISC_LANES],
+    len: usize,
+    /// `|x_j − x_i|²` and `|x_j − x_i|`.
+    d2: [T; DISC_LANES],
+    d: [T; DISC_LANES],
+    /// The ends of the covered arc, as pseudo-angles, and its [`sector_range`].
+    start: [T; DISC_LANES],
+    end: [T; DISC_LANES],
+    lo: [i32; DISC_LANES],
+    hi: [i32; DISC_LANES],
+}
+
+impl<T: Real> Discs<T> {
+    /// Adds a disc; `true` when the lanes are full.
+    #[inline(always)]
+    fn push(&mut self, dx: T, dy: T, r: T) -> bool {
+        self.dx[self.len] = dx;
+        self.dy[self.len] = dy;
+        self.r[self.len] = r;
+        self.len += 1;
+        self.len == DISC_LANES
+    }
+
+    /// Records the arcs of the circle of radius `r_i` that the discs cover in `arcs`
+    /// and `mask`, and empties the lanes; `true` when the circle is found covered (a
+    /// disc holds all of it, or the mask is full).
+    #[inline(always)]
+    fn cover(&mut self, r_i: T, arcs: &mut Vec<[T; 2]>, mask: &mut u64) -> bool {
+        let n = std::mem::take(&mut self.len);
+        if n == 0 {
+            return false;
+        }
+        // Unused lanes repeat the first disc, so that they compute nothing undefined.
+        for l in n..DISC_LANES {
+            (self.dx[l], self.dy[l], self.r[l]) = (self.dx[0], self.dy[0], self.r[0]);
+        }
+        disc_covers(self, r_i);
+        for l in 0..n {
+            match self.kind(l, r_i) {
+                Cover::None => {}
+                Cover::All => return true,
+                Cover::Arc(start, end) => {
+                    push_sectors(start, end, (self.lo[l], self.hi[l]), arcs, mask);
+                    if *mask == u64::MAX {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// What disc `l` covers of the circle of radius `r_i`, after [`disc_covers`].
+    #[inline(always)]
+    fn kind(&self, l: usize, r_i: T) -> Cover<T> {
+        let (d, r_j) = (self.d[l], self.r[l]);
+        let reach = r_i + r_j;
+        if self.d2[l] >= reach * reach {
+            Cover::None
+        } else if d + r_i <= r_j {
+            Cover::All
+        } else if d + r_j <= r_i {
+            Cover::None
+        } else {
+            Cover::Arc(self.start[l], self.end[l])
+        }
+    }
+}
+
+/// The distances, arc ends and sector ranges of the discs of `discs` on the circle of radius `r_i`
+/// at the origin (read by [`Discs::kind`]). Each lane runs the operations of the
+/// one-disc reference `disc_cover` (in the tests), so it gives the same bits; the
+/// lanes are written so that they compile to vector instructions (the branches of
+/// [`pseudo_angle`] become selects).
+#[inline(always)]
+fn disc_covers<T: Real>(discs: &mut Discs<T>, r_i: T) {
+    let Discs {
+        dx,
+        dy,
+        r: r_j,
+        d2,
+        d,
+        start,
+        end,
+        lo,
+        hi,
+        ..
+    } = discs;
+    let zero = [T::zero(); DISC_LANES];
+    let (mut cos_a, mut sin_a, mut ex, mut ey) = (zero, zero, zero, zero);
+    let (mut sx, mut sy, mut tx, mut ty) = (zero, zero, zero, zero);
+    for l in 0..DISC_LANES {
+        d2[l] = dx[l] * dx[l] + dy[l] * dy[l];
+        d[l] = d2[l].sqrt();
+    }
+    // Half-angle α of the covered arc, by the law of cosines.
+    for l in 0..DISC_LANES {
+        cos_a[l] = (r_i * r_i + d2[l] - r_j[l] * r_j[l]) / (T::lit(2.0) * r_i * d[l]);
+        sin_a[l] = (T::one() - cos_a[l] * cos_a[l]).max(T::zero()).sqrt();
+        ex[l] = dx[l] / d[l];
+        ey[l] = dy[l] / d[l];
+    }
+    // The arc's ends: the direction e turned by −α and by +α.
+    for l in 0..DISC_LANES {
+        sx[l] = ex[l] * cos_a[l] + ey[l] * sin_a[l];
+        sy[l] = ey[l] * cos_a[l] - ex[l] * sin_a[l];
+        tx[l] = ex[l] * cos_a[l] - ey[l] * sin_a[l];
+        ty[l] = ey[l] * cos_a[l] + ex[l] * sin_a[l];
+    }
+    pseudo_angles(&sx, &sy, start);
+    pseudo_angles(&tx, &ty, end);
+    for l in 0..DISC_LANES {
+        (lo[l], hi[l]) = sector_range(start[l], end[l]);
+    }
+}
+
+/// [`pseudo_angle`] of [`DISC_LANES`] directions into `out`, without branches, so
+/// that the lanes run as vector instructions. In every quadrant the denominator of
+/// [`pseudo_angle`] is `|x| + |y|` and the quotient, with the sign the quadrant
+/// gives it, is `|y|` or `|x|` over that, so each lane computes the same value
+/// (a zero quotient may differ in sign, which no comparison sees).
+#[inline(always)]
+fn pseudo_angles<T: Real>(x: &[T; DISC_LANES], y: &[T; DISC_LANES], out: &mut [T; DISC_LANES]) {
+    let zero = T::zero();
+    for l in 0..DISC_LANES {
+        let (x, y) = (x[l], y[l]);
+        let (upper, right) = (y >= zero, x >= zero);
+        let num = if upper == right { y.abs() } else { x.abs() };
+        let base = match (upper, right) {
+            (true, true) => 0.0,
+            (true, false) => 1.0,
+            (false, false) => 2.0,
+            (false, true) => 3.0,
+        };
+        out[l] = T::lit(base) + num / (x.abs() + y.abs());
+    }
+}
+
 /// The arc of the circle of radius `r_i` at the origin that the disc of radius `r_j`
 /// centred at `(dx, dy)` covers.
-#[inline(always)]
+///
+/// The one-disc reference for [`disc_covers`], in tests.
+#[cfg(test)]
 fn disc_cover<T: Real>(dx: T, dy: T, r_i: T, r_j: T) -> Cover<T> {
     let d2 = dx * dx + dy * dy;
     let reach = r_i + r_j;
@@ -321,20 +511,29 @@ fn disc_cover<T: Real>(dx: T, dy: T, r_i: T, r_j: T) -> Cover<T> {
     Cover::Arc(start, end)
 }
 
-/// Bits of the 64 pseudo-angle sectors `[k/16, (k+1)/16)` that lie wholly inside the
-/// non-wrapping interval `[start, end]`.
+/// The range `lo..hi` of the 64 pseudo-angle sectors `[k/16, (k+1)/16)` that lie
+/// wholly inside the non-wrapping interval `[start, end]`, and the ends a wrapping
+/// arc needs: `lo = ⌈16 start⌉` and `hi = ⌊16 end⌋`, clamped to `[0, 64]`.
 #[inline(always)]
-fn sector_bits<T: Real>(start: T, end: T) -> u64 {
+fn sector_range<T: Real>(start: T, end: T) -> (i32, i32) {
     let sixteen = T::lit(16.0);
     // Floor and ceiling of values clamped to [0, 64] by truncation, which compiles
-    // to a conversion instead of a libm call on the baseline x86-64 target.
-    let floor = |v: f64| v.clamp(0.0, 64.0) as u32;
+    // to a conversion (a vector one in `disc_covers`) instead of a libm call on the
+    // baseline x86-64 target.
+    let floor = |v: f64| v.clamp(0.0, 64.0) as i32;
     let ceil = |v: f64| {
         let t = floor(v);
-        t + u32::from(f64::from(t) < v.min(64.0))
+        t + i32::from(f64::from(t) < v.min(64.0))
     };
-    let lo = ceil((start * sixteen).to_f64());
-    let hi = floor((end * sixteen).to_f64());
+    (
+        ceil((start * sixteen).to_f64()),
+        floor((end * sixteen).to_f64()),
+    )
+}
+
+/// Bits of the sectors `lo..hi` (none when `hi <= lo`).
+#[inline(always)]
+fn sector_mask(lo: i32, hi: i32) -> u64 {
     if hi <= lo {
         return 0;
     }
@@ -351,14 +550,26 @@ fn sector_bits<T: Real>(start: T, end: T) -> u64 {
 /// `mask`.
 #[inline(always)]
 fn push_arc<T: Real>(start: T, end: T, arcs: &mut Vec<[T; 2]>, mask: &mut u64) {
+    push_sectors(start, end, sector_range(start, end), arcs, mask);
+}
+
+/// [`push_arc`] with the arc's [`sector_range`] `(lo, hi)` computed already.
+#[inline(always)]
+fn push_sectors<T: Real>(
+    start: T,
+    end: T,
+    (lo, hi): (i32, i32),
+    arcs: &mut Vec<[T; 2]>,
+    mask: &mut u64,
+) {
     if start <= end {
         arcs.push([start, end]);
-        *mask |= sector_bits(start, end);
+        *mask |= sector_mask(lo, hi);
     } else {
-        let full = T::lit(4.0);
-        arcs.push([start, full]);
+        // [start, 4) and [0, end]: ⌊16 · 4⌋ = 64 and ⌈16 · 0⌉ = 0.
+        arcs.push([start, T::lit(4.0)]);
         arcs.push([T::zero(), end]);
-        *mask |= sector_bits(start, full) | sector_bits(T::zero(), end);
+        *mask |= sector_mask(lo, 64) | sector_mask(0, hi);
     }
 }
 
@@ -384,37 +595,49 @@ fn arcs_cover<T: Real>(arcs: &mut [[T; 2]]) -> bool {
 
 /// 2-D: whether part of particle `i`'s circle is covered by no neighbour's disc (nor,
 /// when they cover, by a wall).
+///
+/// The answer does not depend on the order in which the discs are taken (a disc that
+/// holds the whole circle, a full sector mask and the union of the arcs are all
+/// order-free), so the order serves only to stop early.
+#[inline(always)]
 fn uncovered_arc<T: Real, const D: usize>(
     input: &SurfaceInput<'_, T, D>,
     i: usize,
     neighbours: &[u32],
-    arcs: &mut Vec<[T; 2]>,
+    scratch: &mut Scratch<T, D>,
     separation: &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
 ) -> bool {
     let x_i = input.x[i];
     let r_i = input.radius[i];
+    let Scratch { arcs, discs, .. } = scratch;
     arcs.clear();
+    discs.len = 0;
     let mut mask = 0u64;
     // Near neighbours (closer than r_i) first: each covers an arc of more than 120°,
     // and in the bulk a handful of them fill the mask before the rest is looked at.
+    // The discs are taken DISC_LANES at a time as they come.
     for near in [true, false] {
         for &j in neighbours {
             let j = j as usize;
             // x_j − x_i, the direction from i to the covering disc.
             let x_ji = separation(&input.x[j], &x_i);
-            if (x_ji.norm_squared() < r_i * r_i) != near {
+            let (dx, dy, r_j) = (x_ji[0], x_ji[1], input.radius[j]);
+            let d2 = dx * dx + dy * dy;
+            if (d2 < r_i * r_i) != near {
                 continue;
             }
-            match disc_cover(x_ji[0], x_ji[1], r_i, input.radius[j]) {
-                Cover::None => {}
-                Cover::All => return false,
-                Cover::Arc(start, end) => {
-                    push_arc(start, end, arcs, &mut mask);
-                    if mask == u64::MAX {
-                        return false;
-                    }
-                }
+            // A disc that does not reach the circle covers nothing (as `Discs::kind`
+            // finds): only the far ones can miss it.
+            let reach = r_i + r_j;
+            if !near && d2 >= reach * reach {
+                continue;
             }
+            if discs.push(dx, dy, r_j) && discs.cover(r_i, arcs, &mut mask) {
+                return false;
+            }
+        }
+        if discs.cover(r_i, arcs, &mut mask) {
+            return false;
         }
     }
     if input.walls_cover {
@@ -502,6 +725,7 @@ fn wall_arcs<T: Real, const D: usize>(
 
 /// 3-D (any D): whether some sample point `x_i + r_i u` of particle `i`'s sphere lies
 /// in no neighbour's ball (nor, when they cover, in a wall).
+#[inline(always)]
 fn uncovered_direction<T: Real, const D: usize>(
     input: &SurfaceInput<'_, T, D>,
     i: usize,
@@ -589,12 +813,76 @@ mod tests {
         assert!(matches!(disc_cover(3.0, 0.0, 1.5, 1.5), Cover::None));
     }
 
+    /// The lanes give the reference's values, in every quadrant and for every kind
+    /// of cover, including the axis directions and equal radii.
+    fn lanes_match_the_reference<T: Real>() {
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = |span: f64| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            T::lit(span * (2.0 * u - 1.0))
+        };
+        let same = |a: Cover<T>, b: Cover<T>| match (a, b) {
+            // Equal values; a zero may differ in sign (see `pseudo_angles`).
+            (Cover::Arc(s0, e0), Cover::Arc(s1, e1)) => s0 == s1 && e0 == e1,
+            (a, b) => a == b,
+        };
+        let (mut arcs, mut all) = (0, 0);
+        let r_i = T::lit(1.3);
+        for round in 0..20_000 {
+            let mut discs = Discs::<T>::default();
+            // Lattice directions every fifth round (on the axes and a diagonal),
+            // equal radii every other round.
+            let lattice = [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (1.0, -1.0)];
+            for &(x, y) in &lattice {
+                let (dx, dy) = if round % 5 == 0 {
+                    (T::lit(x), T::lit(y))
+                } else {
+                    (next(3.0), next(3.0))
+                };
+                let r_j = r_i + next(1.0) * T::lit(f64::from(round % 2));
+                discs.push(dx, dy, r_j);
+            }
+            disc_covers(&mut discs, r_i);
+            for l in 0..DISC_LANES {
+                let (dx, dy, r_j) = (discs.dx[l], discs.dy[l], discs.r[l]);
+                let (lane, one) = (discs.kind(l, r_i), disc_cover(dx, dy, r_i, r_j));
+                assert!(same(lane, one), "{lane:?} vs {one:?}");
+                if let Cover::Arc(start, end) = one {
+                    assert_eq!((discs.lo[l], discs.hi[l]), sector_range(start, end));
+                }
+                arcs += usize::from(matches!(one, Cover::Arc(..)));
+                all += usize::from(matches!(one, Cover::All));
+            }
+        }
+        assert!(
+            arcs > 20_000 && all > 100,
+            "{arcs} arcs, {all} whole circles"
+        );
+    }
+
+    #[test]
+    fn disc_lanes_match_the_one_disc_reference() {
+        lanes_match_the_reference::<f32>();
+        lanes_match_the_reference::<f64>();
+    }
+
     #[test]
     fn sector_bits_are_conservative() {
-        assert_eq!(sector_bits(0.0, 4.0), u64::MAX);
-        assert_eq!(sector_bits(0.01, 0.125), 0b10);
-        assert_eq!(sector_bits(0.5, 0.5), 0);
-        assert_eq!(sector_bits(3.9, 4.0), 1 << 63);
+        let bits = |start: f64, end: f64| {
+            let (lo, hi) = sector_range(start, end);
+            sector_mask(lo, hi)
+        };
+        assert_eq!(bits(0.0, 4.0), u64::MAX);
+        assert_eq!(bits(0.01, 0.125), 0b10);
+        assert_eq!(bits(0.5, 0.5), 0);
+        assert_eq!(bits(3.9, 4.0), 1 << 63);
+        // A wrapping arc from 3.9 to 0.2: sector 63 and sectors 0 to 2.
+        let mut mask = 0;
+        push_arc(3.9, 0.2, &mut Vec::new(), &mut mask);
+        assert_eq!(mask, (1 << 63) | 0b111);
     }
 
     #[test]
