@@ -415,11 +415,11 @@ impl<T: Real> Discs<T> {
     }
 }
 
-/// The distances, arc ends and sector ranges of the discs of `discs` on the circle of radius `r_i`
-/// at the origin (read by [`Discs::kind`]). Each lane runs the operations of the
-/// one-disc reference `disc_cover` (in the tests), so it gives the same bits; the
-/// lanes are written so that they compile to vector instructions (the branches of
-/// [`pseudo_angle`] become selects).
+/// The distances, arc ends and sector ranges of the discs of `discs` on the circle of
+/// radius `r_i` at the origin (read by [`Discs::kind`]). Each lane runs the
+/// operations of the one-disc reference `disc_cover` (in the tests), so it gives the
+/// same values (see [`pseudo_angles`] for the sign of a zero); the lanes are written
+/// without branches so that they compile to vector instructions.
 #[inline(always)]
 fn disc_covers<T: Real>(discs: &mut Discs<T>, r_i: T) {
     let Discs {
