@@ -628,6 +628,32 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             })
     }
 
+    /// Whether the next [`Self::update`] for these positions builds the grid whatever
+    /// the smoothing lengths do: there are no Verlet lists for these particles, or
+    /// some particle moved more than [`Self::is_current`]'s limit since the build
+    /// (neither keeping nor widening the candidates then covers its new neighbours).
+    /// False where only grown smoothing lengths made the lists stale: a widening may
+    /// serve.
+    pub fn must_build(
+        &self,
+        x: &[Vector<T, D>],
+        n_fluid: usize,
+        periodic: &Periodicity<T, D>,
+    ) -> bool {
+        if self.built_x.len() != x.len() || self.built_n_fluid != n_fluid || x.is_empty() {
+            return true;
+        }
+        let limit = self.skin * T::lit(0.5 * 0.95);
+        // A NaN displacement fails `<=`, so a non-finite position counts as moved.
+        !x.par_chunks(CHUNK)
+            .zip(self.built_x.par_chunks(CHUNK))
+            .all(|(xs, bxs)| {
+                xs.iter()
+                    .zip(bxs)
+                    .all(|(xi, bxi)| periodic.separation(xi, bxi).norm() <= limit)
+            })
+    }
+
     /// The lists from the candidates: each kept candidate within reach for `x`, `h`,
     /// split as [`ChunkNeighbours::same_h`] says.
     fn keep_within_reach(
@@ -1525,5 +1551,53 @@ mod tests {
         // No skin: a build every call.
         assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
         assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
+    }
+
+    /// `must_build` says exactly when `update` is bound to build: not for lists that
+    /// are current or that only grown smoothing lengths made stale (a widening
+    /// serves), but for a particle that moved beyond the skin's limit, for lists
+    /// without a build (none yet, or invalidated) and for a NaN position.
+    #[test]
+    fn must_build_only_when_a_particle_moved_beyond_the_skin() {
+        // Every seventh particle has the doubled h, so the build's stencil covers
+        // another particle growing to it.
+        let (mut x, mut h) = scattered_particles::<2>(500, 1.0, 0.05, 2.0, 7);
+        let periodic = Periodicity::default();
+        let (support, skin_factor) = (2.0, 0.1);
+        let mut grid = Neighbours::<f64, 2>::default();
+        assert!(grid.must_build(&x, 400, &periodic), "no lists yet");
+        assert!(grid
+            .update(&x, &h, 400, support, skin_factor, &periodic)
+            .unwrap());
+        assert!(!grid.must_build(&x, 400, &periodic), "current lists");
+        // The skin is 0.1 · 2 · 0.05 = 0.01; the limit 0.95 of half of it.
+        let limit = 0.5 * 0.95 * skin_factor * support * 0.05;
+        x[3][0] += 0.9 * limit;
+        assert!(
+            !grid.must_build(&x, 400, &periodic),
+            "a move within the limit"
+        );
+        h[5] *= 2.0;
+        assert!(!grid.is_current(&x, &h, 400, support, &periodic));
+        assert!(!grid.must_build(&x, 400, &periodic), "only a grown h");
+        assert!(!grid
+            .update(&x, &h, 400, support, skin_factor, &periodic)
+            .unwrap());
+        assert_eq!(grid.widenings, 1, "the grown h was widened, not built");
+        x[7][1] -= 1.1 * limit;
+        assert!(
+            grid.must_build(&x, 400, &periodic),
+            "a move beyond the limit"
+        );
+        assert!(grid
+            .update(&x, &h, 400, support, skin_factor, &periodic)
+            .unwrap());
+        assert!(!grid.must_build(&x, 400, &periodic));
+        assert!(grid.must_build(&x, 399, &periodic), "another fluid count");
+        let mut lost = x.clone();
+        lost[9][0] = f64::NAN;
+        assert!(grid.must_build(&lost, 400, &periodic), "a NaN position");
+        grid.invalidate();
+        assert!(grid.must_build(&x, 400, &periodic), "invalidated lists");
     }
 }

@@ -920,13 +920,13 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         dt
     }
 
-    fn lists_current(&self) -> bool {
+    /// Whether the next neighbour update builds the grid anyway
+    /// ([`Neighbours::must_build`]): the moment to reorder the particles, since a
+    /// reorder invalidates the lists.
+    fn lists_must_build(&self) -> bool {
         let p = &self.particles;
-        let (support, periodic) = (T::lit(K::SUPPORT), &self.periodic);
-        self.par.install(|| {
-            self.neighbours
-                .is_current(&p.x, &p.h, p.n_fluid, support, periodic)
-        })
+        self.par
+            .install(|| self.neighbours.must_build(&p.x, p.n_fluid, &self.periodic))
     }
 
     /// Advances by one step of the predictor–corrector, not past `t_limit`.
@@ -946,8 +946,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let due = self.reorder_every > 0
             && self.steps > 0
             && self.steps >= self.reordered_at + self.reorder_every;
-        // Reordering invalidates the lists, so it waits for a build.
-        if due && !self.lists_current() {
+        // Reordering invalidates the lists, so it waits for a step that builds them
+        // anyway (not one that only widens them for grown smoothing lengths).
+        if due && self.lists_must_build() {
             self.reordered_at = self.steps;
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
