@@ -360,7 +360,8 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub reorder_every: u64,
     /// Verlet skin of the neighbour lists, in units of the smallest support radius
     /// (0: the grid is built every step); see [`Neighbours::update`]. The particles
-    /// are reordered only at a build.
+    /// are reordered only at a step that builds the grid anyway
+    /// ([`Neighbours::must_build`]), not at one that only widens the lists.
     pub neighbour_skin: T,
     /// The pair passes evaluate fluid–fluid pairs in vector lanes (see
     /// [`Fields::lanes`]); on by default, off only for comparisons.
