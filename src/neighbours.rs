@@ -385,13 +385,12 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         support: T,
         periodic: &Periodicity<T, D>,
     ) -> bool {
-        let n = x.len();
-        // Lists from a build (the only ones that set `built_x`) of these particles.
-        if n == 0 || self.built_x.len() != n || self.built_n_fluid != n_fluid {
+        if !self.built_for(x, n_fluid) {
             return false;
         }
+        let n = x.len();
         let half_support = support * T::lit(0.5);
-        let limit = self.skin * T::lit(0.5 * 0.95);
+        let limit = self.move_limit();
         let most = n / WIDEN_AT_MOST;
         let mut grown = std::mem::take(&mut self.grown);
         grown.clear();
@@ -605,11 +604,11 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         support: T,
         periodic: &Periodicity<T, D>,
     ) -> bool {
-        if self.built_x.len() != x.len() || self.built_n_fluid != n_fluid || x.is_empty() {
+        if !self.built_for(x, n_fluid) {
             return false;
         }
         let half_support = support * T::lit(0.5);
-        let limit = self.skin * T::lit(0.5 * 0.95);
+        let limit = self.move_limit();
         let (built_x, built_h) = (&self.built_x, &self.built_h);
         // A NaN slack fails the comparison, so a non-finite position forces a build
         // (which reports it).
@@ -628,6 +627,20 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             })
     }
 
+    /// Whether the lists come from a build of these particles: the same count, fluid
+    /// and all, and not empty (only a successful Verlet build sets `built_x`).
+    fn built_for(&self, x: &[Vector<T, D>], n_fluid: usize) -> bool {
+        !x.is_empty() && self.built_x.len() == x.len() && self.built_n_fluid == n_fluid
+    }
+
+    /// How far a particle may move from its position at the build, its reach growth
+    /// included, before the lists may miss a neighbour: 0.95 of half the skin (two
+    /// particles closing in from both sides use up the whole skin; 5 % is left for
+    /// round-off).
+    fn move_limit(&self) -> T {
+        self.skin * T::lit(0.5 * 0.95)
+    }
+
     /// Whether the next [`Self::update`] for these positions builds the grid whatever
     /// the smoothing lengths do: there are no Verlet lists for these particles, or
     /// some particle moved more than [`Self::is_current`]'s limit since the build
@@ -640,10 +653,10 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         n_fluid: usize,
         periodic: &Periodicity<T, D>,
     ) -> bool {
-        if self.built_x.len() != x.len() || self.built_n_fluid != n_fluid || x.is_empty() {
+        if !self.built_for(x, n_fluid) {
             return true;
         }
-        let limit = self.skin * T::lit(0.5 * 0.95);
+        let limit = self.move_limit();
         // A NaN displacement fails `<=`, so a non-finite position counts as moved.
         !x.par_chunks(CHUNK)
             .zip(self.built_x.par_chunks(CHUNK))
