@@ -4,7 +4,7 @@
 use crate::boundary::{BoundaryModel, Wall};
 use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
 use crate::kernel::Kernel;
-use crate::neighbours::{GridError, Neighbours, Periodicity};
+use crate::neighbours::{GridError, Neighbours, Periodicity, CHUNK};
 use crate::particles::Particles;
 use crate::physics::{self, Fields, Physics, StepBounds, WallPower};
 use crate::simd::Simd;
@@ -231,6 +231,7 @@ fn hold_at_zero_pressure<T: Real>(rho0: T, rho: &mut T, rho_half: &mut T) {
 /// What is wrong with a fluid particle's state, first found in this order: its
 /// density (not finite, or beyond ±50 % of `rho0`), velocity or position (not
 /// finite), as (quantity, value, limit) of [`StepError::Diverged`].
+#[cold]
 fn divergence<T: Real, const D: usize>(
     rho0: T,
     rho: T,
@@ -309,6 +310,13 @@ impl<T: Real, const D: usize> Settle<T, D> {
             if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
                 *leaked = true;
             }
+        }
+        // One test for the common case of nothing wrong (a NaN fails it), then the
+        // detailed one.
+        let ratio = (rho / self.eos.rho0).to_f64();
+        let finite = v.iter().chain(x.iter()).all(|c| c.finite());
+        if (0.5..=1.5).contains(&ratio) && finite {
+            return None;
         }
         divergence(self.eos.rho0, rho, v, x).map(|fault| (i, fault))
     }
@@ -1029,56 +1037,87 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let periodic = &*periodic;
         let force = physics.body_force;
         // One parallel sweep over every particle's state (one per quantity would wake
-        // the pool each time, and read the state again).
+        // the pool each time, and read the state again), chunk by chunk: each job
+        // zips the chunk's slices once and loops over them by index, instead of
+        // stepping a zip of a dozen iterators per particle.
         let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
         let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
         let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
         let (pressure, sound, leaked, surface) = (&mut p.p, &mut p.c, &mut p.leaked, &p.surface);
         let fault = par.install(|| {
-            x.par_iter_mut()
-                .zip(v.par_iter_mut())
-                .zip(v_half.par_iter_mut())
-                .zip(events.par_iter_mut())
-                .zip(rho.par_iter_mut().zip(rho_half.par_iter_mut()))
-                .zip(u.par_iter_mut().zip(u_half.par_iter_mut()))
-                .zip(pressure.par_iter_mut().zip(sound.par_iter_mut()))
-                .zip(leaked.par_iter_mut())
+            x.par_chunks_mut(CHUNK)
+                .zip(v.par_chunks_mut(CHUNK))
+                .zip(v_half.par_chunks_mut(CHUNK))
+                .zip(events.par_chunks_mut(CHUNK))
+                .zip(
+                    rho.par_chunks_mut(CHUNK)
+                        .zip(rho_half.par_chunks_mut(CHUNK)),
+                )
+                .zip(u.par_chunks_mut(CHUNK).zip(u_half.par_chunks_mut(CHUNK)))
+                .zip(
+                    pressure
+                        .par_chunks_mut(CHUNK)
+                        .zip(sound.par_chunks_mut(CHUNK)),
+                )
+                .zip(leaked.par_chunks_mut(CHUNK))
                 .enumerate()
-                .filter_map(|(i, item)| {
+                .filter_map(|(c, item)| {
                     let ((((((x, v), vh), event), (rho, rh)), (u, uh)), (pressure, sound)) = item.0;
                     let leaked = item.1;
-                    *rh += drho[i] * kick;
-                    *rho = *rh + drho[i] * predict;
-                    *uh += du[i] * kick;
-                    *u = *uh + du[i] * predict;
-                    if i < n_fluid {
-                        *vh += dv[i] * kick;
-                        *x += *vh * dt;
-                        let (x0, vh0) = (*x, *vh);
-                        if reflect {
-                            for wall in walls {
-                                wall.reflect(x, vh);
+                    let first = c * CHUNK;
+                    let n = x.len();
+                    let (dv, drho, du) =
+                        (&dv[first..][..n], &drho[first..][..n], &du[first..][..n]);
+                    let surface = &surface[first..][..n];
+                    let (v, vh, event) = (&mut v[..n], &mut vh[..n], &mut event[..n]);
+                    let (rho, rh, u, uh) = (&mut rho[..n], &mut rh[..n], &mut u[..n], &mut uh[..n]);
+                    let (pressure, sound, leaked) =
+                        (&mut pressure[..n], &mut sound[..n], &mut leaked[..n]);
+                    let mut fault = None;
+                    for k in 0..n {
+                        let i = first + k;
+                        rh[k] += drho[k] * kick;
+                        rho[k] = rh[k] + drho[k] * predict;
+                        uh[k] += du[k] * kick;
+                        u[k] = uh[k] + du[k] * predict;
+                        let (x, vh) = (&mut x[k], &mut vh[k]);
+                        if i < n_fluid {
+                            *vh += dv[k] * kick;
+                            *x += *vh * dt;
+                            let (x0, vh0) = (*x, *vh);
+                            if reflect {
+                                for wall in walls {
+                                    wall.reflect(x, vh);
+                                }
                             }
+                            let x1 = *x;
+                            periodic.wrap(x);
+                            v[k] = *vh + dv[k] * predict;
+                            if track {
+                                // What a reflection gave the particle, and how far a
+                                // wrap moved it along the body force (per unit mass).
+                                let reflected = (vh.norm_squared() - vh0.norm_squared())
+                                    * T::lit(0.5)
+                                    - force.dot(&(x1 - x0));
+                                let wrapped = force.dot(&(*x - x1));
+                                event[k] = [reflected, wrapped];
+                            }
+                        } else {
+                            // Walls move rigidly; one sliding along a periodic axis (the
+                            // Couette lid) wraps like the fluid.
+                            *x += v[k] * dt;
+                            periodic.wrap(x);
                         }
-                        let x1 = *x;
-                        periodic.wrap(x);
-                        *v = *vh + dv[i] * predict;
-                        if track {
-                            // What a reflection gave the particle, and how far a wrap
-                            // moved it along the body force (per unit mass).
-                            let reflected = (vh.norm_squared() - vh0.norm_squared()) * T::lit(0.5)
-                                - force.dot(&(x1 - x0));
-                            let wrapped = force.dot(&(*x - x1));
-                            *event = [reflected, wrapped];
+                        (pressure[k], sound[k]) =
+                            settle.pressure(i, x, surface[k], &mut rho[k], &mut rh[k]);
+                        // Every particle is checked (the check marks leaked ones); the
+                        // chunk reports its first fault.
+                        let found = settle.check(i, x, &v[k], rho[k], &mut leaked[k]);
+                        if fault.is_none() {
+                            fault = found;
                         }
-                    } else {
-                        // Walls move rigidly; one sliding along a periodic axis (the
-                        // Couette lid) wraps like the fluid.
-                        *x += *v * dt;
-                        periodic.wrap(x);
                     }
-                    (*pressure, *sound) = settle.pressure(i, x, surface[i], rho, rh);
-                    settle.check(i, x, v, *rho, leaked)
+                    fault
                 })
                 .min_by_key(|&(i, _)| i)
         });
