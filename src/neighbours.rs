@@ -1092,7 +1092,10 @@ fn smoothing_length_range<T: Real>(h: &[T]) -> (T, T) {
 ///
 /// Every candidate is written and the cursor advanced only for a kept one: about a
 /// third of the candidates are neighbours, in no predictable order, so a branch per
-/// candidate would mispredict often.
+/// candidate would mispredict often. The tests of a block of candidates run before
+/// its compaction, apart from the cursor (callgrind, fine wcsph, 1 m tank: the
+/// build's gather 592 → 501 M instructions over 11 builds; with a build every step,
+/// the neighbour phase 1.01–1.11× faster, the same lists).
 #[inline(always)]
 fn keep_near<T: Real, const D: usize>(
     ids: &[u32],
@@ -1104,9 +1107,19 @@ fn keep_near<T: Real, const D: usize>(
     out.resize(base + ids.len(), 0);
     let slots = &mut out[base..];
     let mut kept = 0;
-    for (k, (&j, x_j)) in ids.iter().zip(xs).enumerate() {
-        slots[kept] = j;
-        kept += usize::from(keep(k, x_j));
+    // Blocks of candidates: first every test of the block (independent of each
+    // other, so they may run as vector instructions), then the compaction.
+    const BLOCK: usize = 32;
+    let mut near = [false; BLOCK];
+    for (b, (ids, xs)) in ids.chunks(BLOCK).zip(xs.chunks(BLOCK)).enumerate() {
+        let first = b * BLOCK;
+        for (k, (n, x_j)) in near.iter_mut().zip(xs).enumerate() {
+            *n = keep(first + k, x_j);
+        }
+        for (&j, &n) in ids.iter().zip(&near) {
+            slots[kept] = j;
+            kept += usize::from(n);
+        }
     }
     out.truncate(base + kept);
 }
