@@ -1092,10 +1092,11 @@ fn smoothing_length_range<T: Real>(h: &[T]) -> (T, T) {
 ///
 /// Every candidate is written and the cursor advanced only for a kept one: about a
 /// third of the candidates are neighbours, in no predictable order, so a branch per
-/// candidate would mispredict often. The tests of a block of candidates run before
-/// its compaction, apart from the cursor (callgrind, fine wcsph, 1 m tank: the
-/// build's gather 592 → 501 M instructions over 11 builds; with a build every step,
-/// the neighbour phase 1.01–1.11× faster, the same lists).
+/// candidate would mispredict often. Each block of candidates is tested first and
+/// compacted after, so that the tests, which do not depend on the cursor, compile to
+/// vector compares (callgrind, fine wcsph, 1 m tank: the build's gather 592 → 501 M
+/// instructions over 11 builds; with a build every step, the neighbour phase
+/// 1.01–1.11× faster, the same lists).
 #[inline(always)]
 fn keep_near<T: Real, const D: usize>(
     ids: &[u32],

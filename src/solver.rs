@@ -228,11 +228,32 @@ fn hold_at_zero_pressure<T: Real>(rho0: T, rho: &mut T, rho_half: &mut T) {
     *rho_half = rho0;
 }
 
+/// The densities a fluid particle may have, as ratios to `rho0` (±50 %).
+const DENSITY_RATIO: std::ops::RangeInclusive<f64> = 0.5..=1.5;
+
 /// What is wrong with a fluid particle's state, first found in this order: its
 /// density (not finite, or beyond ±50 % of `rho0`), velocity or position (not
-/// finite), as (quantity, value, limit) of [`StepError::Diverged`].
-#[cold]
+/// finite), as (quantity, value, limit) of [`StepError::Diverged`]. The common case,
+/// nothing wrong, is one test (a NaN fails it); only a particle that fails it is
+/// looked at in detail.
+#[inline(always)]
 fn divergence<T: Real, const D: usize>(
+    rho0: T,
+    rho: T,
+    v: &Vector<T, D>,
+    x: &Vector<T, D>,
+) -> Option<(&'static str, f64, &'static str)> {
+    let ratio = (rho / rho0).to_f64();
+    let finite = v.iter().chain(x.iter()).all(|c| c.finite());
+    if DENSITY_RATIO.contains(&ratio) && finite {
+        return None;
+    }
+    what_diverged(rho0, rho, v, x)
+}
+
+/// [`divergence`]'s detailed look at a particle that failed its quick test.
+#[cold]
+fn what_diverged<T: Real, const D: usize>(
     rho0: T,
     rho: T,
     v: &Vector<T, D>,
@@ -242,7 +263,7 @@ fn divergence<T: Real, const D: usize>(
         return Some(("density", rho.to_f64(), "not finite"));
     }
     let ratio = (rho / rho0).to_f64();
-    if !(0.5..=1.5).contains(&ratio) {
+    if !DENSITY_RATIO.contains(&ratio) {
         return Some(("density", rho.to_f64(), "outside ±50 % of ρ0"));
     }
     if !v.iter().all(|c| c.finite()) {
@@ -310,13 +331,6 @@ impl<T: Real, const D: usize> Settle<T, D> {
             if (0..D).any(|k| x[k] < lo[k] || x[k] > hi[k]) {
                 *leaked = true;
             }
-        }
-        // One test for the common case of nothing wrong (a NaN fails it), then the
-        // detailed one.
-        let ratio = (rho / self.eos.rho0).to_f64();
-        let finite = v.iter().chain(x.iter()).all(|c| c.finite());
-        if (0.5..=1.5).contains(&ratio) && finite {
-            return None;
         }
         divergence(self.eos.rho0, rho, v, x).map(|fault| (i, fault))
     }
