@@ -35,7 +35,7 @@ use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Particles per chunk of the neighbour lists and of every parallel pass.
-pub const CHUNK: usize = 256;
+pub const CHUNK: usize = 128;
 
 /// [`Neighbours::update`] widens the candidates of grown particles in place while at
 /// most one particle in this many grew; more, and it builds the grid.
@@ -327,11 +327,10 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
                 .rebuild(x, h, n_fluid, support, periodic)
                 .map(|()| true);
         }
-        let current = self.is_current(x, h, n_fluid, support, periodic);
+        let (current, h_range) = self.currency(x, h, n_fluid, support, periodic);
         let widened = !current && self.widen_grown(x, h, n_fluid, support, periodic);
         let build = !current && !widened;
         if build {
-            let h_range = smoothing_length_range(h);
             let skin = skin_factor * support * h_range.0;
             let mut candidates = std::mem::take(&mut self.candidates);
             let built = self.build(
@@ -360,12 +359,12 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             self.skin = skin;
             self.built_n_fluid = n_fluid;
             self.built_x.clear();
-            self.built_x.extend_from_slice(x);
+            self.built_x.par_extend(x.par_iter().copied());
             self.built_h.clear();
-            self.built_h.extend_from_slice(h);
+            self.built_h.par_extend(h.par_iter().copied());
             self.built_h_max = h_range.1;
         }
-        self.keep_within_reach(x, h, n_fluid, support, periodic);
+        self.keep_within_reach(x, h, h_range, n_fluid, support, periodic);
         Ok(build)
     }
 
@@ -604,27 +603,44 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         support: T,
         periodic: &Periodicity<T, D>,
     ) -> bool {
+        self.currency(x, h, n_fluid, support, periodic).0
+    }
+
+    /// [`Self::is_current`] and [`smoothing_length_range`] of `h`, from one parallel
+    /// sweep (two would leave the threads idle in between, long enough to sleep).
+    fn currency(
+        &self,
+        x: &[Vector<T, D>],
+        h: &[T],
+        n_fluid: usize,
+        support: T,
+        periodic: &Periodicity<T, D>,
+    ) -> (bool, (T, T)) {
         if !self.built_for(x, n_fluid) {
-            return false;
+            return (false, smoothing_length_range(h));
         }
         let half_support = support * T::lit(0.5);
         let limit = self.move_limit();
         let (built_x, built_h) = (&self.built_x, &self.built_h);
+        let none = (true, (T::MAX, T::zero()));
         // A NaN slack fails the comparison, so a non-finite position forces a build
-        // (which reports it).
-        x.par_chunks(CHUNK)
+        // (which reports it). Minima and maxima are exact in any order.
+        let (current, (h_lo, h_hi)) = x
+            .par_chunks(CHUNK)
             .zip(h.par_chunks(CHUNK))
             .zip(built_x.par_chunks(CHUNK).zip(built_h.par_chunks(CHUNK)))
-            .all(|((xs, hs), (bxs, bhs))| {
-                xs.iter()
-                    .zip(hs)
-                    .zip(bxs.iter().zip(bhs))
-                    .all(|((xi, &hi), (bxi, &bhi))| {
-                        let moved = periodic.separation(xi, bxi).norm();
-                        let grown = half_support * (hi - bhi).max(T::zero());
-                        moved + grown <= limit
-                    })
+            .map(|((xs, hs), (bxs, bhs))| {
+                let (mut current, (mut h_lo, mut h_hi)) = none;
+                for ((xi, &hi), (bxi, &bhi)) in xs.iter().zip(hs).zip(bxs.iter().zip(bhs)) {
+                    let moved = periodic.separation(xi, bxi).norm();
+                    let grown = half_support * (hi - bhi).max(T::zero());
+                    current &= moved + grown <= limit;
+                    (h_lo, h_hi) = (h_lo.min(hi), h_hi.max(hi));
+                }
+                (current, (h_lo, h_hi))
             })
+            .reduce(|| none, |(a, ra), (b, rb)| (a && b, merge_ranges(ra, rb)));
+        (current, (h_lo.min(h_hi), h_hi))
     }
 
     /// Whether the lists come from a build of these particles: the same count, fluid
@@ -667,12 +683,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             })
     }
 
-    /// The lists from the candidates: each kept candidate within reach for `x`, `h`,
-    /// split as [`ChunkNeighbours::same_h`] says.
+    /// The lists from the candidates: each kept candidate within reach for `x`, `h`
+    /// (whose [`smoothing_length_range`] is `h_min`, `h_max`), split as
+    /// [`ChunkNeighbours::same_h`] says.
     fn keep_within_reach(
         &mut self,
         x: &[Vector<T, D>],
         h: &[T],
+        (h_min, h_max): (T, T),
         n_fluid: usize,
         support: T,
         periodic: &Periodicity<T, D>,
@@ -680,7 +698,6 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         let half_support = support * T::lit(0.5);
         let n = x.len();
         let (x, h) = (&x[..n], &h[..n]);
-        let (h_min, h_max) = smoothing_length_range(h);
         let fields = (x, h, n_fluid, h_min == h_max);
         let wide = self.simd.allows_wide();
         self.chunks
@@ -884,14 +901,16 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             self.cell_start[c] = self.cell_start[c - 1];
         }
         self.cell_start[0] = 0;
+        // The gathers run in parallel (into the vectors' own capacity): each is as
+        // long as a pass, and the other threads would otherwise fall asleep.
         self.sorted_x.clear();
         self.sorted_x
-            .extend(self.sorted.iter().map(|&i| x[i as usize]));
+            .par_extend(self.sorted.par_iter().map(|&i| x[i as usize]));
         self.sorted_h.clear();
         self.cell_hmax.clear();
         if self.uniform_h.is_none() {
             self.sorted_h
-                .extend(self.sorted.iter().map(|&i| h[i as usize]));
+                .par_extend(self.sorted.par_iter().map(|&i| h[i as usize]));
             let (starts, hs) = (&self.cell_start, &self.sorted_h);
             self.cell_hmax.extend(starts.windows(2).map(|w| {
                 hs[w[0] as usize..w[1] as usize]
@@ -1079,13 +1098,23 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
     }
 }
 
-/// The smallest and the largest smoothing length (both 0 for no particles), in one
-/// sweep. NaN entries are skipped, as `max` and `min` skip them.
+/// The smallest and the largest smoothing length (both 0 for no particles). NaN
+/// entries are skipped, as `max` and `min` skip them. In parallel, chunk by chunk:
+/// a serial sweep here left the other threads idle long enough to fall asleep.
+/// Minima and maxima are exact in any order.
 fn smoothing_length_range<T: Real>(h: &[T]) -> (T, T) {
+    let none = (T::MAX, T::zero());
     let (lo, hi) = h
-        .iter()
-        .fold((T::MAX, T::zero()), |(lo, hi), &b| (lo.min(b), hi.max(b)));
+        .par_chunks(CHUNK)
+        .map(|hs| hs.iter().fold(none, |r, &b| merge_ranges(r, (b, b))))
+        .reduce(|| none, merge_ranges);
     (lo.min(hi), hi)
+}
+
+/// The range spanning two ranges `(min, max)`.
+#[inline(always)]
+fn merge_ranges<T: Real>((lo, hi): (T, T), (lo2, hi2): (T, T)) -> (T, T) {
+    (lo.min(lo2), hi.max(hi2))
 }
 
 /// Appends to `out` the candidates `ids[k]` for which `keep(k, &xs[k])` holds.
@@ -1563,6 +1592,12 @@ mod tests {
         assert_eq!(smoothing_length_range(&[0.3, 0.1, 0.2]), (0.1, 0.3));
         assert_eq!(smoothing_length_range(&[0.3, f64::NAN, 0.2]), (0.2, 0.3));
         assert_eq!(smoothing_length_range(&[f64::NAN]), (0.0, 0.0));
+        // Several chunks, the extremes and a NaN in different ones.
+        let mut h = vec![0.5; 5 * CHUNK + 3];
+        h[CHUNK + 7] = 0.25;
+        h[3 * CHUNK] = f64::NAN;
+        h[5 * CHUNK + 1] = 2.0;
+        assert_eq!(smoothing_length_range(&h), (0.25, 2.0));
         assert_eq!(smoothing_length_range(&[2.5f32]), (2.5, 2.5));
     }
 
@@ -1578,6 +1613,49 @@ mod tests {
         // No skin: a build every call.
         assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
         assert!(grid.update(&x, &h, 400, 2.0, 0.0, &periodic).unwrap());
+    }
+
+    /// The Verlet check and the range of `h` come from one sweep: the check agrees
+    /// with a particle-by-particle test of the slack, and the range with
+    /// `smoothing_length_range`, with and without lists.
+    #[test]
+    fn currency_is_the_verlet_check_and_the_range_of_h() {
+        let (mut x, mut h) = scattered_particles::<2>(900, 1.0, 0.05, 2.0, 7);
+        let periodic = Periodicity::default();
+        let (support, skin_factor) = (2.0, 0.1);
+        let mut grid = Neighbours::<f64, 2>::default();
+        assert_eq!(
+            grid.currency(&x, &h, 800, support, &periodic),
+            (false, smoothing_length_range(&h)),
+            "no lists yet"
+        );
+        grid.update(&x, &h, 800, support, skin_factor, &periodic)
+            .unwrap();
+        let limit = grid.move_limit();
+        let slack_ok = |x: &[Vector<f64, 2>], h: &[f64]| {
+            x.iter().zip(h).enumerate().all(|(i, (xi, &hi))| {
+                let moved = (xi - grid.built_x[i]).norm();
+                moved + 0.5 * support * (hi - grid.built_h[i]).max(0.0) <= limit
+            })
+        };
+        let check = |x: &[Vector<f64, 2>], h: &[f64]| {
+            let (current, range) = grid.currency(x, h, 800, support, &periodic);
+            assert_eq!(current, slack_ok(x, h));
+            assert_eq!(range, smoothing_length_range(h));
+            current
+        };
+        assert!(check(&x, &h), "just built");
+        // A move in the last chunk, within and then beyond the limit.
+        x[850][0] += 0.9 * limit;
+        assert!(check(&x, &h));
+        x[850][0] += 0.2 * limit;
+        assert!(!check(&x, &h));
+        x[850][0] -= 1.1 * limit;
+        // A grown h in the first chunk: the range follows it.
+        h[3] = 0.2;
+        assert!(!check(&x, &h));
+        h[3] = 0.05;
+        assert!(check(&x, &h));
     }
 
     /// `must_build` says exactly when `update` is bound to build: not for lists that

@@ -163,45 +163,125 @@ impl<T: Real, const D: usize> Particles<T, D> {
 
     /// Reorders every per-particle array so that index `k` holds what index
     /// `order[k]` held. `order` must be a permutation that keeps fluid particles in
-    /// `0..n_fluid`; `done` is scratch space, reused so reordering allocates nothing.
-    pub fn permute(&mut self, order: &[u32], done: &mut Vec<bool>) {
+    /// `0..n_fluid`; `cycles` is scratch space, reused so reordering allocates
+    /// nothing. The permutation's cycles are found once; the arrays then follow them
+    /// in parallel, four groups at a time (a serial sweep of a score of arrays left
+    /// the other threads idle, asleep by the time the next pass began).
+    pub fn permute(&mut self, order: &[u32], cycles: &mut Cycles) {
         debug_assert_eq!(order.len(), self.len());
-        permute_in_place(&mut self.x, order, done);
-        permute_in_place(&mut self.v, order, done);
-        permute_in_place(&mut self.rho, order, done);
-        permute_in_place(&mut self.p, order, done);
-        permute_in_place(&mut self.c, order, done);
-        permute_in_place(&mut self.h, order, done);
-        permute_in_place(&mut self.m, order, done);
-        permute_in_place(&mut self.wall, order, done);
-        permute_in_place(&mut self.depth, order, done);
-        permute_in_place(&mut self.id, order, done);
-        permute_in_place(&mut self.v_half, order, done);
-        permute_in_place(&mut self.rho_half, order, done);
-        permute_in_place(&mut self.drho, order, done);
-        permute_in_place(&mut self.dv, order, done);
-        permute_in_place(&mut self.strain, order, done);
-        permute_in_place(&mut self.u, order, done);
-        permute_in_place(&mut self.u_half, order, done);
-        permute_in_place(&mut self.du, order, done);
-        permute_in_place(&mut self.leaked, order, done);
-        permute_in_place(&mut self.h0, order, done);
-        permute_in_place(&mut self.surface, order, done);
+        cycles.find(order);
+        let starts = &cycles.starts[..];
+        let Self {
+            n_fluid: _,
+            x,
+            v,
+            rho,
+            p,
+            c,
+            h,
+            h0,
+            m,
+            wall,
+            depth,
+            id,
+            v_half,
+            rho_half,
+            drho,
+            dv,
+            strain,
+            u,
+            u_half,
+            du,
+            leaked,
+            surface,
+        } = self;
+        rayon::join(
+            || {
+                rayon::join(
+                    || {
+                        follow_cycles(x, order, starts);
+                        follow_cycles(v, order, starts);
+                        follow_cycles(v_half, order, starts);
+                        follow_cycles(dv, order, starts);
+                    },
+                    || {
+                        follow_cycles(strain, order, starts);
+                        follow_cycles(rho, order, starts);
+                        follow_cycles(rho_half, order, starts);
+                        follow_cycles(drho, order, starts);
+                        follow_cycles(p, order, starts);
+                    },
+                )
+            },
+            || {
+                rayon::join(
+                    || {
+                        follow_cycles(c, order, starts);
+                        follow_cycles(h, order, starts);
+                        follow_cycles(h0, order, starts);
+                        follow_cycles(m, order, starts);
+                        follow_cycles(wall, order, starts);
+                        follow_cycles(depth, order, starts);
+                    },
+                    || {
+                        follow_cycles(id, order, starts);
+                        follow_cycles(u, order, starts);
+                        follow_cycles(u_half, order, starts);
+                        follow_cycles(du, order, starts);
+                        follow_cycles(leaked, order, starts);
+                        follow_cycles(surface, order, starts);
+                    },
+                )
+            },
+        );
     }
 }
 
-/// `new[k] = old[order[k]]`, by following the permutation's cycles.
-fn permute_in_place<V: Copy>(values: &mut [V], order: &[u32], done: &mut Vec<bool>) {
-    done.clear();
-    done.resize(values.len(), false);
-    for start in 0..values.len() {
-        if done[start] {
-            continue;
+/// Scratch space of [`Particles::permute`]: the cycles of a permutation, each by
+/// its first index (fixed points left out).
+#[derive(Clone, Debug, Default)]
+pub struct Cycles {
+    starts: Vec<u32>,
+    seen: Vec<bool>,
+}
+
+impl Cycles {
+    /// Finds the cycles of `order` that move something.
+    fn find(&mut self, order: &[u32]) {
+        let n = order.len();
+        self.seen.clear();
+        self.seen.resize(n, false);
+        self.starts.clear();
+        // A permutation has at most n/2 cycles of two or more, so the capacity
+        // reserved here never has to grow.
+        self.starts.reserve(n / 2);
+        for start in 0..n {
+            if self.seen[start] || order[start] as usize == start {
+                continue;
+            }
+            self.starts.push(start as u32);
+            let mut k = start;
+            while !self.seen[k] {
+                self.seen[k] = true;
+                k = order[k] as usize;
+            }
         }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        self.starts.capacity() * std::mem::size_of::<u32>() + self.seen.capacity()
+    }
+}
+
+/// `new[k] = old[order[k]]` for every `k` on the cycles that begin at `starts`
+/// ([`Cycles::find`] of `order`); the other indices are fixed points.
+fn follow_cycles<V: Copy>(values: &mut [V], order: &[u32], starts: &[u32]) {
+    for &start in starts {
+        let start = start as usize;
         let first = values[start];
         let mut k = start;
         loop {
-            done[k] = true;
             let from = order[k] as usize;
             if from == start {
                 values[k] = first;
@@ -215,14 +295,33 @@ fn permute_in_place<V: Copy>(values: &mut [V], order: &[u32], done: &mut Vec<boo
 
 #[cfg(test)]
 mod tests {
-    use super::permute_in_place;
+    use super::{follow_cycles, Cycles};
+
+    fn permuted<V: Copy>(mut values: Vec<V>, order: &[u32]) -> Vec<V> {
+        let mut cycles = Cycles::default();
+        cycles.find(order);
+        follow_cycles(&mut values, order, &cycles.starts);
+        values
+    }
 
     #[test]
     fn permutes_by_cycles() {
-        let mut v = vec![10, 11, 12, 13, 14];
         let order = [3, 0, 4, 1, 2];
-        let mut done = Vec::new();
-        permute_in_place(&mut v, &order, &mut done);
-        assert_eq!(v, vec![13, 10, 14, 11, 12]);
+        assert_eq!(
+            permuted(vec![10, 11, 12, 13, 14], &order),
+            vec![13, 10, 14, 11, 12]
+        );
+    }
+
+    #[test]
+    fn fixed_points_stay_and_every_cycle_is_followed() {
+        // Cycles (0 2), (3 4 6) and the fixed points 1 and 5.
+        let order = [2, 1, 0, 6, 3, 5, 4];
+        let mut cycles = Cycles::default();
+        cycles.find(&order);
+        assert_eq!(cycles.starts, vec![0, 3]);
+        let expected: Vec<u32> = order.iter().map(|&k| 100 + k).collect();
+        assert_eq!(permuted((100..107).collect(), &order), expected);
+        assert!(permuted(vec![7; 0], &[]).is_empty());
     }
 }

@@ -5,7 +5,7 @@ use crate::boundary::{BoundaryModel, Wall};
 use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity, CHUNK};
-use crate::particles::Particles;
+use crate::particles::{Cycles, Particles};
 use crate::physics::{self, Fields, Physics, StepBounds, WallPower};
 use crate::simd::Simd;
 use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
@@ -336,17 +336,34 @@ impl<T: Real, const D: usize> Settle<T, D> {
     }
 }
 
-/// The rates of the global energy accounts from the per-particle wall power: a sum
-/// in particle order, the same on any number of threads.
-fn wall_rates<T: Real>(power: &[WallPower<T>], m: &[T], n_fluid: usize) -> [f64; 3] {
-    let mut rate = [0.0; 3];
-    for (w, m) in power.iter().zip(m).take(n_fluid) {
-        let m = m.to_f64();
-        rate[0] += m * w.moving.to_f64();
-        rate[1] += m * w.exchange.to_f64();
-        rate[2] += m * w.lennard_jones.to_f64();
-    }
-    rate
+/// The rates of the global energy accounts from the per-particle wall power: sums
+/// over fixed chunks of particles, in parallel, written to `parts` and added in
+/// chunk order, so the same on any number of threads.
+fn wall_rates<T: Real>(
+    power: &[WallPower<T>],
+    m: &[T],
+    n_fluid: usize,
+    parts: &mut Vec<[f64; 3]>,
+) -> [f64; 3] {
+    let n = n_fluid.min(power.len()).min(m.len());
+    let (power, m) = (&power[..n], &m[..n]);
+    parts.resize(n.div_ceil(CHUNK), [0.0; 3]);
+    parts
+        .par_iter_mut()
+        .zip(power.par_chunks(CHUNK).zip(m.par_chunks(CHUNK)))
+        .for_each(|(part, (power, m))| {
+            let mut rate = [0.0; 3];
+            for (w, m) in power.iter().zip(m) {
+                let m = m.to_f64();
+                rate[0] += m * w.moving.to_f64();
+                rate[1] += m * w.exchange.to_f64();
+                rate[2] += m * w.lennard_jones.to_f64();
+            }
+            *part = rate;
+        });
+    parts
+        .iter()
+        .fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
 }
 
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
@@ -407,8 +424,10 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     fresh_surface: Vec<bool>,
     surface_active: bool,
     order: Vec<u32>,
-    done: Vec<bool>,
+    cycles: Cycles,
     wall_power: Vec<WallPower<T>>,
+    /// Per chunk of fluid particles, the partial sums of [`wall_rates`].
+    rate_parts: Vec<[f64; 3]>,
     /// Per list chunk, from the latest pass B: what [`Solver::allowed_dt`] reads.
     step_bounds: Vec<StepBounds<T>>,
     /// The smallest fluid `h` after the surface treatment changed `h` behind pass B.
@@ -472,8 +491,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             fresh_surface: Vec::new(),
             surface_active: false,
             order: Vec::new(),
-            done: Vec::new(),
+            cycles: Cycles::default(),
             wall_power: Vec::new(),
+            rate_parts: Vec::new(),
             step_bounds: Vec::new(),
             surface_h_min: None,
             events: Vec::new(),
@@ -766,7 +786,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| {
             implicit.add_viscous_terms(&neighbours.chunks, n_fluid, v, dv, du, wall_power);
         });
-        self.accounts.rate = wall_rates(&self.wall_power, &self.particles.m, n_fluid);
+        let (power, m, parts) = (&self.wall_power, &self.particles.m, &mut self.rate_parts);
+        self.accounts.rate = self.par.install(|| wall_rates(power, m, n_fluid, parts));
         Ok(())
     }
 
@@ -779,7 +800,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             + (self.pressure_term.capacity() + self.volume.capacity()) * size_of::<T>()
             + self.stress.capacity() * size_of::<crate::Tensor<T, D>>()
             + self.order.capacity() * size_of::<u32>()
-            + self.done.capacity()
+            + self.cycles.heap_bytes()
             + self.implicit.heap_bytes()
     }
 
@@ -906,7 +927,12 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
         self.particles.dv = dv;
         self.particles.du = du;
-        self.accounts.rate = wall_rates(&power, &self.particles.m, self.particles.n_fluid);
+        let (m, n_fluid, parts) = (
+            &self.particles.m,
+            self.particles.n_fluid,
+            &mut self.rate_parts,
+        );
+        self.accounts.rate = self.par.install(|| wall_rates(&power, m, n_fluid, parts));
         self.wall_power = power;
     }
 
@@ -975,7 +1001,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             self.reordered_at = self.steps;
             let n_fluid = self.particles.n_fluid;
             self.neighbours.cell_order(n_fluid, &mut self.order);
-            self.particles.permute(&self.order, &mut self.done);
+            self.particles.permute(&self.order, &mut self.cycles);
             self.neighbours.invalidate();
         }
         self.phase_times.neighbours += started.elapsed();
