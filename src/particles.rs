@@ -147,7 +147,12 @@ impl<T: Real, const D: usize> Particles<T, D> {
             + bytes(&self.drho)
             + bytes(&self.dv)
             + bytes(&self.strain)
+            + bytes(&self.u)
+            + bytes(&self.u_half)
+            + bytes(&self.du)
             + bytes(&self.leaked)
+            + bytes(&self.h0)
+            + bytes(&self.surface)
     }
 
     /// Number of boundary particles.

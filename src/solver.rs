@@ -792,7 +792,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     }
 
     /// Heap bytes the solver holds: the particle store, the neighbour grid and lists,
-    /// and the per-particle scratch of the pair passes and of reordering.
+    /// the implicit step's buffers, the surface detector's scratch, and the
+    /// per-particle and per-chunk scratch of the pair passes, the update, the energy
+    /// budget and reordering.
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;
         self.particles.heap_bytes()
@@ -802,6 +804,12 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             + self.order.capacity() * size_of::<u32>()
             + self.cycles.heap_bytes()
             + self.implicit.heap_bytes()
+            + self.detector.heap_bytes()
+            + self.fresh_surface.capacity()
+            + self.wall_power.capacity() * size_of::<WallPower<T>>()
+            + self.rate_parts.capacity() * size_of::<[f64; 3]>()
+            + self.step_bounds.capacity() * size_of::<StepBounds<T>>()
+            + self.events.capacity() * size_of::<[T; 2]>()
     }
 
     /// The read-only view of the state that the pair passes take.

@@ -157,6 +157,21 @@ impl<T: Real, const D: usize> Default for Dilts2000<T, D> {
 }
 
 impl<T: Real, const D: usize> Dilts2000<T, D> {
+    /// Heap bytes held: the 3-D directions and the per-chunk scratch.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.directions.capacity() * size_of::<Vector<T, D>>()
+            + self.scratch.capacity() * size_of::<Scratch<T, D>>()
+            + self
+                .scratch
+                .iter()
+                .map(|s| {
+                    s.arcs.capacity() * size_of::<[T; 2]>()
+                        + s.balls.capacity() * size_of::<(Vector<T, D>, T)>()
+                })
+                .sum::<usize>()
+    }
+
     /// A detector for dimension `D` (2 or 3).
     pub fn new() -> Self {
         sphlab_dimensions::assert_supported::<D>();
