@@ -786,9 +786,17 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| {
             implicit.add_viscous_terms(&neighbours.chunks, n_fluid, v, dv, du, wall_power);
         });
-        let (power, m, parts) = (&self.wall_power, &self.particles.m, &mut self.rate_parts);
-        self.accounts.rate = self.par.install(|| wall_rates(power, m, n_fluid, parts));
+        self.book_wall_rates();
         Ok(())
+    }
+
+    /// Sets the energy accounts' rates from `wall_power` ([`wall_rates`]).
+    fn book_wall_rates(&mut self) {
+        let p = &self.particles;
+        let (power, parts) = (&self.wall_power, &mut self.rate_parts);
+        self.accounts.rate = self
+            .par
+            .install(|| wall_rates(power, &p.m, p.n_fluid, parts));
     }
 
     /// Heap bytes the solver holds: the particle store, the neighbour grid and lists,
@@ -935,13 +943,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
         self.particles.dv = dv;
         self.particles.du = du;
-        let (m, n_fluid, parts) = (
-            &self.particles.m,
-            self.particles.n_fluid,
-            &mut self.rate_parts,
-        );
-        self.accounts.rate = self.par.install(|| wall_rates(&power, m, n_fluid, parts));
         self.wall_power = power;
+        self.book_wall_rates();
     }
 
     /// The time step allowed by the state of the latest [`Self::evaluate_rates`],
