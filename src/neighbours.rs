@@ -630,14 +630,14 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
             .zip(h.par_chunks(CHUNK))
             .zip(built_x.par_chunks(CHUNK).zip(built_h.par_chunks(CHUNK)))
             .map(|((xs, hs), (bxs, bhs))| {
-                let (mut current, (mut h_lo, mut h_hi)) = none;
+                let (mut current, mut range) = none;
                 for ((xi, &hi), (bxi, &bhi)) in xs.iter().zip(hs).zip(bxs.iter().zip(bhs)) {
                     let moved = periodic.separation(xi, bxi).norm();
                     let grown = half_support * (hi - bhi).max(T::zero());
                     current &= moved + grown <= limit;
-                    (h_lo, h_hi) = (h_lo.min(hi), h_hi.max(hi));
+                    range = merge_ranges(range, (hi, hi));
                 }
-                (current, (h_lo, h_hi))
+                (current, range)
             })
             .reduce(|| none, |(a, ra), (b, rb)| (a && b, merge_ranges(ra, rb)));
         (current, (h_lo.min(h_hi), h_hi))
