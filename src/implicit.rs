@@ -30,12 +30,13 @@
 //! After the solve, the viscous acceleration `L v^{n+1/2}` is evaluated with the solved
 //! velocities and its pairwise heating with that force's work on the relative motion
 //! at the predicted `v^n` (where the work of every other force is evaluated); both are
-//! added to `dv` and `du`, and the walls' shares to the wall power. The solver's
+//! added to `dv` and `du`, and the walls' shares to the energy rates pass B summed
+//! per chunk ([`crate::physics::ChunkSums`]). The solver's
 //! ordinary kick then gives `v^{n+1/2}` again (to round-off), and the predictor
 //! `v^{n+1} = v^{n+1/2} + Δt/2 v̇^n` uses the same full acceleration.
 
 use crate::neighbours::{ChunkNeighbours, CHUNK};
-use crate::physics::WallPower;
+use crate::physics::{ChunkSums, WallPower};
 use crate::{Real, Vector};
 use faer::dyn_stack::MemStack;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -295,36 +296,43 @@ impl<T: Real, const D: usize> ImplicitViscosity<T, D> {
 
     /// Adds the viscous acceleration at the solved velocities (`self.velocity`; wall
     /// velocities from `v`) and its heating (its work on the relative motion at `v`,
-    /// the predicted velocities) to `dv`, `du` and `power` of every fluid particle.
+    /// the predicted velocities) to `dv` and `du` of every fluid particle (of mass
+    /// `m`), and the walls' share of it to the energy rates of `sums` (one entry per
+    /// list chunk, as pass B left them).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn add_viscous_terms(
         &self,
         lists: &[ChunkNeighbours],
         n_fluid: usize,
+        m: &[T],
         v: &[Vector<T, D>],
         dv: &mut [Vector<T, D>],
         du: &mut [T],
-        power: &mut [WallPower<T>],
+        sums: &mut [ChunkSums<T>],
     ) {
         let fluid = &self.velocity;
         dv[..n_fluid]
             .par_chunks_mut(CHUNK)
             .zip(du[..n_fluid].par_chunks_mut(CHUNK))
-            .zip(power[..n_fluid].par_chunks_mut(CHUNK))
+            .zip(sums.par_iter_mut())
             .zip(lists.par_iter())
             .zip(self.coefficients.par_iter())
             .enumerate()
             .with_max_len(1)
-            .for_each(|(c, ((((dv, du), power), list), coefficients))| {
-                let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
-                for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
+            .for_each(|(c, ((((dv, du), sums), list), coefficients))| {
+                for (k, (dv_i, du_i)) in dv.iter_mut().zip(du.iter_mut()).enumerate() {
                     let i = c * CHUNK + k;
                     let range = list.start[k] as usize..list.start[k + 1] as usize;
                     let (a, heat, moving, exchange) =
                         row_terms(&coefficients[range], list.of(k), n_fluid, i, fluid, v);
                     *dv_i += a;
                     *du_i += heat;
-                    power_i.moving += moving;
-                    power_i.exchange += exchange;
+                    let walls = WallPower {
+                        moving,
+                        exchange,
+                        lennard_jones: T::zero(),
+                    };
+                    walls.book(m[i], &mut sums.wall_rate);
                 }
             });
     }

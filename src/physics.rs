@@ -686,17 +686,16 @@ pub fn momentum<T, const D: usize, K, B, V>(
 }
 
 /// Pass B with its energy terms: as [`momentum`], and for every fluid particle its
-/// heating rate `du/dt` (SPEC eq. 29, made pairwise consistent) and its
-/// [`WallPower`]. Entries for boundary particles are zero. `bounds` gets each
-/// chunk's [`StepBounds`] (one entry per list chunk).
+/// heating rate `du/dt` (SPEC eq. 29, made pairwise consistent); entries for
+/// boundary particles are zero. `sums` gets each chunk's [`ChunkSums`] (one entry
+/// per list chunk), the fluid particles' [`WallPower`] among them.
 pub fn momentum_and_heating<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     lists: &[ChunkNeighbours],
     dv: &mut [Vector<T, D>],
     du: &mut [T],
-    wall_power: &mut [WallPower<T>],
-    bounds: &mut [StepBounds<T>],
+    sums: &mut [ChunkSums<T>],
 ) where
     T: Real,
     K: Kernel,
@@ -705,26 +704,24 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
 {
     dv.par_chunks_mut(CHUNK)
         .zip(du.par_chunks_mut(CHUNK))
-        .zip(wall_power.par_chunks_mut(CHUNK))
-        .zip(lists.par_iter().zip(bounds.par_iter_mut()))
+        .zip(lists.par_iter().zip(sums.par_iter_mut()))
         .enumerate()
         .with_max_len(1)
-        .for_each(|(c, (((dv, du), power), (list, bounds)))| {
-            let mut chunk = StepBounds::default();
-            let outputs = dv.iter_mut().zip(du.iter_mut()).zip(power.iter_mut());
-            for (k, ((dv_i, du_i), power_i)) in outputs.enumerate() {
+        .for_each(|(c, ((dv, du), (list, sums)))| {
+            let mut chunk = ChunkSums::default();
+            for (k, (dv_i, du_i)) in dv.iter_mut().zip(du.iter_mut()).enumerate() {
                 let i = c * CHUNK + k;
-                (*dv_i, *du_i, *power_i) = if i < f.n_fluid {
+                (*dv_i, *du_i) = if i < f.n_fluid {
                     let (a, heat, _) =
                         pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.split(k));
-                    chunk.add_fluid(f, i, &a);
-                    (a, heat.du, heat.walls)
+                    chunk.add_fluid(f, i, &a, &heat.walls);
+                    (a, heat.du)
                 } else {
-                    chunk.add_boundary(f, i);
-                    (Vector::zeros(), T::zero(), WallPower::default())
+                    chunk.bounds.add_boundary(f, i);
+                    (Vector::zeros(), T::zero())
                 };
             }
-            *bounds = chunk;
+            *sums = chunk;
         });
 }
 
@@ -746,8 +743,7 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
     drho: &mut [T],
     dv: &mut [Vector<T, D>],
     du: &mut [T],
-    wall_power: &mut [WallPower<T>],
-    bounds: &mut [StepBounds<T>],
+    sums: &mut [ChunkSums<T>],
 ) where
     T: Real,
     K: Kernel,
@@ -761,36 +757,31 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
     drho.par_chunks_mut(CHUNK)
         .zip(dv.par_chunks_mut(CHUNK))
         .zip(du.par_chunks_mut(CHUNK))
-        .zip(wall_power.par_chunks_mut(CHUNK))
-        .zip(lists.par_iter().zip(bounds.par_iter_mut()))
+        .zip(lists.par_iter().zip(sums.par_iter_mut()))
         .enumerate()
         .with_max_len(1)
-        .for_each(|(c, ((((drho, dv), du), power), (list, bounds)))| {
-            let mut chunk = StepBounds::default();
-            let outputs = drho
-                .iter_mut()
-                .zip(dv.iter_mut())
-                .zip(du.iter_mut())
-                .zip(power.iter_mut());
-            for (k, (((drho_i, dv_i), du_i), power_i)) in outputs.enumerate() {
+        .for_each(|(c, (((drho, dv), du), (list, sums)))| {
+            let mut chunk = ChunkSums::default();
+            let outputs = drho.iter_mut().zip(dv.iter_mut()).zip(du.iter_mut());
+            for (k, ((drho_i, dv_i), du_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
-                (*drho_i, *dv_i, *du_i, *power_i) = if i < f.n_fluid {
+                (*drho_i, *dv_i, *du_i) = if i < f.n_fluid {
                     let (a, heat, d) =
                         pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.split(k));
-                    chunk.add_fluid(f, i, &a);
-                    (d, a, heat.du, heat.walls)
+                    chunk.add_fluid(f, i, &a, &heat.walls);
+                    (d, a, heat.du)
                 } else {
                     let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.split(k));
-                    chunk.add_boundary(f, i);
-                    (d, Vector::zeros(), T::zero(), WallPower::default())
+                    chunk.bounds.add_boundary(f, i);
+                    (d, Vector::zeros(), T::zero())
                 };
             }
-            *bounds = chunk;
+            *sums = chunk;
         });
 }
 
 /// What the time-step limits need from a set of particles, gathered by pass B for
-/// each chunk of the lists (so that Δt needs no sweep of its own): the smallest
+/// each chunk of the lists ([`ChunkSums`]): the smallest
 /// fluid smoothing length, the largest signal speed `c + |v|` (boundary particles
 /// count with `|v| = 0`) and the largest fluid `|dv/dt|²`. Minima and maxima are
 /// exact, so the chunks combine to the same bits in any grouping.
@@ -840,6 +831,44 @@ impl<T: Real> StepBounds<T> {
     }
 }
 
+/// What pass B gathers for each chunk of the lists, so that neither Δt nor the energy
+/// budget needs a sweep of its own.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChunkSums<T> {
+    /// The chunk's time-step bounds.
+    pub bounds: StepBounds<T>,
+    /// The chunk's `Σ m_i w_i` over its fluid particles' [`WallPower`] `w_i`, in
+    /// particle order ([`WallPower::book`]) \[W\]: the energy accounts' rates,
+    /// moving, exchange and Lennard-Jones. The implicit viscosity step adds its own
+    /// terms to them.
+    pub wall_rate: [f64; 3],
+}
+
+impl<T: Real> Default for ChunkSums<T> {
+    /// The sums of no particle.
+    fn default() -> Self {
+        Self {
+            bounds: StepBounds::default(),
+            wall_rate: [0.0; 3],
+        }
+    }
+}
+
+impl<T: Real> ChunkSums<T> {
+    /// Takes in fluid particle `i` with acceleration `dv` and wall power `power`.
+    #[inline(always)]
+    pub fn add_fluid<const D: usize>(
+        &mut self,
+        f: &Fields<'_, T, D>,
+        i: usize,
+        dv: &Vector<T, D>,
+        power: &WallPower<T>,
+    ) {
+        self.bounds.add_fluid(f, i, dv);
+        power.book(f.m[i], &mut self.wall_rate);
+    }
+}
+
 /// What the walls give one fluid particle, per unit mass \[W/kg\], split the way the
 /// energy budget books it (see [`crate::solver::EnergyBudget`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -853,6 +882,18 @@ pub struct WallPower<T> {
     pub exchange: T,
     /// `Σ_B −a_iB^LJ · v_iB`: the rate of change of the Lennard-Jones potential.
     pub lennard_jones: T,
+}
+
+impl<T: Real> WallPower<T> {
+    /// Adds the power of a particle of mass `m` to the rates `rate` \[W\] (moving,
+    /// exchange, Lennard-Jones), in f64.
+    #[inline(always)]
+    pub fn book(&self, m: T, rate: &mut [f64; 3]) {
+        let m = m.to_f64();
+        rate[0] += m * self.moving.to_f64();
+        rate[1] += m * self.exchange.to_f64();
+        rate[2] += m * self.lennard_jones.to_f64();
+    }
 }
 
 /// The energy side of one fluid particle's pass-B sum.

@@ -6,7 +6,7 @@ use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousSte
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity, CHUNK};
 use crate::particles::{Cycles, Particles};
-use crate::physics::{self, Fields, Physics, StepBounds, WallPower};
+use crate::physics::{self, ChunkSums, Fields, Physics, StepBounds};
 use crate::simd::Simd;
 use crate::surface::{Dilts2000, SurfaceInput, SurfaceTreatment};
 use crate::viscosity::{DeviatoricStress, Inviscid, Morris1997Laplacian, Viscosity};
@@ -336,34 +336,14 @@ impl<T: Real, const D: usize> Settle<T, D> {
     }
 }
 
-/// The rates of the global energy accounts from the per-particle wall power: sums
-/// over fixed chunks of particles, in parallel, written to `parts` and added in
-/// chunk order, so the same on any number of threads.
-fn wall_rates<T: Real>(
-    power: &[WallPower<T>],
-    m: &[T],
-    n_fluid: usize,
-    parts: &mut Vec<[f64; 3]>,
-) -> [f64; 3] {
-    let n = n_fluid.min(power.len()).min(m.len());
-    let (power, m) = (&power[..n], &m[..n]);
-    parts.resize(n.div_ceil(CHUNK), [0.0; 3]);
-    parts
-        .par_iter_mut()
-        .zip(power.par_chunks(CHUNK).zip(m.par_chunks(CHUNK)))
-        .for_each(|(part, (power, m))| {
-            let mut rate = [0.0; 3];
-            for (w, m) in power.iter().zip(m) {
-                let m = m.to_f64();
-                rate[0] += m * w.moving.to_f64();
-                rate[1] += m * w.exchange.to_f64();
-                rate[2] += m * w.lennard_jones.to_f64();
-            }
-            *part = rate;
-        });
-    parts
-        .iter()
-        .fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
+/// The rates of the global energy accounts: the chunks' sums of the wall power
+/// ([`ChunkSums::wall_rate`]), added in chunk order, so the same on any number of
+/// threads.
+fn wall_rates<T: Real>(sums: &[ChunkSums<T>]) -> [f64; 3] {
+    sums.iter().fold([0.0; 3], |a, s| {
+        let b = s.wall_rate;
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    })
 }
 
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
@@ -425,11 +405,9 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     surface_active: bool,
     order: Vec<u32>,
     cycles: Cycles,
-    wall_power: Vec<WallPower<T>>,
-    /// Per chunk of fluid particles, the partial sums of [`wall_rates`].
-    rate_parts: Vec<[f64; 3]>,
-    /// Per list chunk, from the latest pass B: what [`Solver::allowed_dt`] reads.
-    step_bounds: Vec<StepBounds<T>>,
+    /// Per list chunk, from the latest pass B: what [`Solver::allowed_dt`] and the
+    /// energy accounts' rates read.
+    chunk_sums: Vec<ChunkSums<T>>,
     /// The smallest fluid `h` after the surface treatment changed `h` behind pass B.
     surface_h_min: Option<T>,
     /// Per fluid particle, from the latest drift: reflection work and wrap shift of
@@ -492,9 +470,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             surface_active: false,
             order: Vec::new(),
             cycles: Cycles::default(),
-            wall_power: Vec::new(),
-            rate_parts: Vec::new(),
-            step_bounds: Vec::new(),
+            chunk_sums: Vec::new(),
             surface_h_min: None,
             events: Vec::new(),
             accounts: EnergyAccounts::default(),
@@ -754,7 +730,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
 
     /// The implicit viscosity step's solve for the kick of a step of `dt`: the
     /// velocities it gives, then the viscous acceleration and heating at them, added
-    /// to `dv`, `du` and the wall power (see [`crate::implicit`]).
+    /// to `dv`, `du` and the energy accounts' rates (see [`crate::implicit`]).
     fn implicit_kick(&mut self, dt: T) -> Result<(), StepError> {
         let kick = (self.dt_prev + dt) * T::lit(0.5);
         let p = &self.particles;
@@ -778,25 +754,16 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             particles: p,
             neighbours,
             implicit,
-            wall_power,
+            chunk_sums: sums,
             par,
             ..
         } = self;
-        let (dv, du, v) = (&mut p.dv, &mut p.du, &p.v);
+        let (dv, du, m, v) = (&mut p.dv, &mut p.du, &p.m, &p.v);
         par.install(|| {
-            implicit.add_viscous_terms(&neighbours.chunks, n_fluid, v, dv, du, wall_power);
+            implicit.add_viscous_terms(&neighbours.chunks, n_fluid, m, v, dv, du, sums);
         });
-        self.book_wall_rates();
+        self.accounts.rate = wall_rates(&self.chunk_sums);
         Ok(())
-    }
-
-    /// Sets the energy accounts' rates from `wall_power` ([`wall_rates`]).
-    fn book_wall_rates(&mut self) {
-        let p = &self.particles;
-        let (power, parts) = (&self.wall_power, &mut self.rate_parts);
-        self.accounts.rate = self
-            .par
-            .install(|| wall_rates(power, &p.m, p.n_fluid, parts));
     }
 
     /// Heap bytes the solver holds: the particle store, the neighbour grid and lists,
@@ -814,9 +781,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             + self.implicit.heap_bytes()
             + self.detector.heap_bytes()
             + self.fresh_surface.capacity()
-            + self.wall_power.capacity() * size_of::<WallPower<T>>()
-            + self.rate_parts.capacity() * size_of::<[f64; 3]>()
-            + self.step_bounds.capacity() * size_of::<StepBounds<T>>()
+            + self.chunk_sums.capacity() * size_of::<ChunkSums<T>>()
             + self.events.capacity() * size_of::<[T; 2]>()
     }
 
@@ -907,10 +872,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         };
         let mut dv = std::mem::take(&mut self.particles.dv);
         let mut du = std::mem::take(&mut self.particles.du);
-        let mut power = std::mem::take(&mut self.wall_power);
-        power.resize(dv.len(), WallPower::default());
-        let mut bounds = std::mem::take(&mut self.step_bounds);
-        bounds.resize(self.neighbours.chunks.len(), StepBounds::default());
+        let mut sums = std::mem::take(&mut self.chunk_sums);
+        sums.resize(self.neighbours.chunks.len(), ChunkSums::default());
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             let f = self.fields();
@@ -922,8 +885,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     &mut drho,
                     &mut dv,
                     &mut du,
-                    &mut power,
-                    &mut bounds,
+                    &mut sums,
                 );
             } else {
                 physics::momentum_and_heating::<T, D, K, B, V>(
@@ -932,19 +894,17 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                     lists,
                     &mut dv,
                     &mut du,
-                    &mut power,
-                    &mut bounds,
+                    &mut sums,
                 );
             }
         });
-        self.step_bounds = bounds;
+        self.accounts.rate = wall_rates(&sums);
+        self.chunk_sums = sums;
         if with_continuity {
             self.particles.drho = drho;
         }
         self.particles.dv = dv;
         self.particles.du = du;
-        self.wall_power = power;
-        self.book_wall_rates();
     }
 
     /// The time step allowed by the state of the latest [`Self::evaluate_rates`],
@@ -958,9 +918,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             return (dt, StepLimit::Fixed);
         }
         let bounds = self
-            .step_bounds
+            .chunk_sums
             .iter()
-            .fold(StepBounds::default(), |a, &b| a.merge(b));
+            .fold(StepBounds::default(), |a, s| a.merge(s.bounds));
         let h_min = self.surface_h_min.unwrap_or(bounds.h_min);
         let (signal, acc) = (bounds.signal, bounds.acc2.sqrt());
         let mut dt = (self.stepping.cfl * h_min / signal, StepLimit::Courant);
