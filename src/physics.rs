@@ -781,10 +781,10 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
 }
 
 /// What the time-step limits need from a set of particles, gathered by pass B for
-/// each chunk of the lists ([`ChunkSums`]): the smallest
-/// fluid smoothing length, the largest signal speed `c + |v|` (boundary particles
-/// count with `|v| = 0`) and the largest fluid `|dv/dt|²`. Minima and maxima are
-/// exact, so the chunks combine to the same bits in any grouping.
+/// each chunk of the lists ([`ChunkSums`]): the smallest fluid smoothing length, the
+/// largest signal speed `c + |v|` (boundary particles count with `|v| = 0`) and the
+/// largest fluid `|dv/dt|²`. Minima and maxima are exact, so the chunks combine to
+/// the same bits in any grouping.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepBounds<T> {
     /// Smallest fluid `h` \[m\].
