@@ -496,34 +496,37 @@ pub fn markdown(r: &PerfReport) -> String {
     }
     md += "\nThe peers' numbers are those quoted in issue 6 (2 threads, ~15 000 fluid \
            particles); compare them with the 2-thread rows.\n";
-    let ratio = |pick: &dyn Fn(&PerfRow) -> bool| {
-        r.rows
-            .iter()
-            .find(|row| pick(row))
-            .map(|row| row.particle_steps_per_s)
+    let find = |work: &str, preset: &str, precision: &str, threads: usize| {
+        r.rows.iter().find(|row| {
+            row.work == work
+                && row.preset == preset
+                && row.precision == precision
+                && row.threads == threads
+        })
     };
-    md += "\n| work | preset | f32 / f64 (2 threads) | 2 / 1 threads (f64) |\n|---|---|---|---|\n";
+    md += "\n| work | preset | f32 / f64 (2 threads) | neighbours | forces | integration | 2 / 1 threads (f64) |\n|---|---|---|---|---|---|---|\n";
     for work in [Work::Shipped, Work::Wcsph].map(Work::name) {
         for preset in ["coarse", "medium", "fine"] {
-            let get = |precision: &str, threads: usize| {
-                ratio(&|row: &PerfRow| {
-                    row.work == work
-                        && row.preset == preset
-                        && row.precision == precision
-                        && row.threads == threads
-                })
-            };
-            if let (Some(f32_2), Some(f64_2), Some(f64_1)) =
-                (get("f32", 2), get("f64", 2), get("f64", 1))
-            {
+            if let (Some(f32_2), Some(f64_2), Some(f64_1)) = (
+                find(work, preset, "f32", 2),
+                find(work, preset, "f64", 2),
+                find(work, preset, "f64", 1),
+            ) {
+                // Each phase's f64 time over its f32 time: how much faster f32 ran it.
+                let (p32, p64) = (&f32_2.phase_seconds, &f64_2.phase_seconds);
                 md += &format!(
-                    "| {work} | {preset} | {:.2} | {:.2} |\n",
-                    f32_2 / f64_2,
-                    f64_2 / f64_1
+                    "| {work} | {preset} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                    f32_2.particle_steps_per_s / f64_2.particle_steps_per_s,
+                    p64.neighbours / p32.neighbours,
+                    p64.forces / p32.forces,
+                    p64.integration / p32.integration,
+                    f64_2.particle_steps_per_s / f64_1.particle_steps_per_s
                 );
             }
         }
     }
+    md += "\nThe phase columns are each phase's f64 seconds over its f32 seconds (2 \
+           threads): how much faster f32 ran it.\n";
     md += "\n## Cost per step against particle count\n\nPeriodic jittered lattices \
            (Taylor–Green velocity, tensor viscosity, cubic spline, h = 1.3 dx), timed \
            after one warm-up step.\n\n";
