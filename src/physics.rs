@@ -12,9 +12,9 @@ use crate::eos::Tait;
 use crate::kernel::{Kernel, KernelAt};
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
 use crate::simd::Simd;
-use crate::viscosity::{Morris1997Laplacian, ViscosityOperator, ViscousPair};
+use crate::viscosity::{Inviscid, Morris1997Laplacian, ViscosityOperator, ViscousPair};
 use crate::{Real, Tensor, Vector};
-use multiversion::multiversion;
+use multiversion::{multiversion, target::match_target};
 use rayon::prelude::*;
 
 /// Monaghan's artificial viscosity (eqs. 15–16).
@@ -489,13 +489,35 @@ where
     if f.simd.allows_wide() {
         pass_a_wide::<T, D, K, B, V>(f, phys, i, neighbours)
     } else {
-        pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours)
+        pass_a_baseline::<T, D, K, B, V>(f, phys, i, neighbours)
     }
 }
 
-/// [`pass_a_body`] compiled for AVX2 and FMA, run where the CPU has them.
+/// [`pass_a_body`] compiled for AVX2 and FMA, run where the CPU has them. On a CPU
+/// without them the dispatcher's default copy runs [`pass_a_baseline`], so the
+/// baseline code is compiled once, not once here and once there.
 #[multiversion(targets("x86_64+avx2+fma"))]
 fn pass_a_wide<T, const D: usize, K, B, V>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (T, Tensor<T, D>)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    match_target! {
+        "x86_64+avx2+fma" => pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours),
+        _ => pass_a_baseline::<T, D, K, B, V>(f, phys, i, neighbours),
+    }
+}
+
+/// [`pass_a_body`] for the target's baseline instruction set.
+#[inline(never)]
+fn pass_a_baseline<T, const D: usize, K, B, V>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
@@ -771,7 +793,9 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
                     chunk.add_fluid(f, i, &a, &heat.walls);
                     (d, a, heat.du)
                 } else {
-                    let (d, _) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.split(k));
+                    // Pass A reads of `V` only whether it needs the strain rate, so
+                    // every such operator shares the `Inviscid` copy (same bits).
+                    let (d, _) = pass_a_particle::<T, D, K, B, Inviscid>(f, phys, i, list.split(k));
                     chunk.bounds.add_boundary(f, i);
                     (d, Vector::zeros(), T::zero())
                 };
@@ -1135,13 +1159,35 @@ where
     if f.simd.allows_wide() {
         pass_b_wide::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
     } else {
-        pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
+        pass_b_baseline::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
     }
 }
 
-/// [`pass_b_body`] compiled for AVX2 and FMA, run where the CPU has them.
+/// [`pass_b_body`] compiled for AVX2 and FMA, run where the CPU has them. On a CPU
+/// without them the dispatcher's default copy runs [`pass_b_baseline`], so the
+/// baseline code is compiled once, not once here and once there.
 #[multiversion(targets("x86_64+avx2+fma"))]
 fn pass_b_wide<T, const D: usize, K, B, V, const CONTINUITY: bool>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (Vector<T, D>, Heating<T>, T)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+{
+    match_target! {
+        "x86_64+avx2+fma" => pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours),
+        _ => pass_b_baseline::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours),
+    }
+}
+
+/// [`pass_b_body`] for the target's baseline instruction set.
+#[inline(never)]
+fn pass_b_baseline<T, const D: usize, K, B, V, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,

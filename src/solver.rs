@@ -45,7 +45,16 @@ impl Parallelism {
 
     /// Runs `f` on this pool.
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
-        self.pool.install(f)
+        let mut f = Some(f);
+        let mut out = None;
+        self.install_erased(&mut || out = f.take().map(|f| f()));
+        out.expect("the pool ran the closure")
+    }
+
+    /// `rayon::ThreadPool::install` behind one closure type, so that rayon's
+    /// machinery for it is compiled once, not once per caller and solver type.
+    fn install_erased(&self, f: &mut (dyn FnMut() + Send)) {
+        self.pool.install(f);
     }
 }
 
@@ -279,6 +288,237 @@ fn what_diverged<T: Real, const D: usize>(
 /// [`divergence`]'s (quantity, value, limit).
 type Fault = (usize, (&'static str, f64, &'static str));
 
+/// The equation of state for every fluid particle, and for the walls when
+/// `walls_too` (walls that integrate continuity): [`Solver::update_pressure`]'s sweep,
+/// generic over the precision and dimension only.
+fn settle_pressures<T: Real, const D: usize>(
+    par: &Parallelism,
+    settle: Settle<T, D>,
+    walls_too: bool,
+    p: &mut Particles<T, D>,
+) {
+    let (x, surface) = (&p.x, &p.surface);
+    let (rho, rho_half, pressure, sound) = (&mut p.rho, &mut p.rho_half, &mut p.p, &mut p.c);
+    par.install(|| {
+        rho.par_iter_mut()
+            .zip(rho_half.par_iter_mut())
+            .zip(pressure.par_iter_mut())
+            .zip(sound.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (((rho, rho_half), p_i), c_i))| {
+                if walls_too || i < settle.n_fluid {
+                    (*p_i, *c_i) = settle.pressure(i, &x[i], surface[i], rho, rho_half);
+                }
+            });
+    });
+}
+
+/// `h = k h0` for fluid particles flagged as surface, `h0` for the others; returns
+/// the smallest of them. Generic over the precision and dimension only.
+fn surface_smoothing_lengths<T: Real, const D: usize>(
+    par: &Parallelism,
+    k: T,
+    p: &mut Particles<T, D>,
+) -> T {
+    let n_fluid = p.n_fluid;
+    let (h, h0, surface) = (&mut p.h[..n_fluid], &p.h0, &p.surface);
+    par.install(|| {
+        h.par_iter_mut()
+            .enumerate()
+            .map(|(i, h_i)| {
+                *h_i = if surface[i] { k * h0[i] } else { h0[i] };
+                *h_i
+            })
+            .reduce(|| T::MAX, |a, b| a.min(b))
+    })
+}
+
+/// Gives every fluid particle whose surface flag changed to `fresh` its new flag
+/// and state: on the surface the zero-pressure state of the equation of state
+/// (`ρ = ρ0`, `p = 0`), off it the equation of state's pressure. Generic over the
+/// precision and dimension only.
+fn apply_surface_flags<T: Real, const D: usize>(
+    par: &Parallelism,
+    eos: crate::eos::Tait<T>,
+    fresh: &[bool],
+    p: &mut Particles<T, D>,
+) {
+    let x = &p.x;
+    par.install(|| {
+        p.p.par_iter_mut()
+            .zip(p.rho.par_iter_mut())
+            .zip(p.rho_half.par_iter_mut())
+            .zip(p.surface.par_iter_mut())
+            .zip(fresh.par_iter())
+            .enumerate()
+            .for_each(|(i, ((((p_i, rho), rho_half), flag), &now))| {
+                if *flag != now {
+                    *flag = now;
+                    if now {
+                        hold_at_zero_pressure(eos.rho0, rho, rho_half);
+                    }
+                    *p_i = eos
+                        .pressure_and_sound_speed(*rho, eos.stiffness_at(x[i][1]))
+                        .0;
+                }
+            });
+    });
+}
+
+/// What the boundary model decides in [`Sweep`], from its constants.
+#[derive(Clone, Copy, Debug)]
+struct WallRules {
+    /// [`BoundaryModel::WALL_CONTINUITY`].
+    continuity: bool,
+    /// [`BoundaryModel::REFLECTS`].
+    reflect: bool,
+    /// [`BoundaryModel::HAS_WALL_PASS`]: walls move with their wall's velocity.
+    follow_wall: bool,
+}
+
+/// The update sweep of [`Solver::advance`]: the corrector and predictor, the
+/// equation of state and the divergence check of every particle. Generic over the
+/// precision and dimension only, so it is compiled once for each, not once per
+/// kernel and boundary model.
+struct Sweep<'a, T: Real, const D: usize> {
+    walls: &'a [Wall<T, D>],
+    periodic: &'a Periodicity<T, D>,
+    force: Vector<T, D>,
+    settle: Settle<T, D>,
+    dt: T,
+    kick: T,
+    predict: T,
+    rules: WallRules,
+    /// Whether reflections and wraps are recorded in `events`.
+    track: bool,
+}
+
+impl<T: Real, const D: usize> Sweep<'_, T, D> {
+    /// Runs the sweep on `p`; `events` gets what reflections and wraps gave each
+    /// fluid particle (when tracked). Returns the first fault in storage order.
+    fn run(
+        self,
+        par: &Parallelism,
+        p: &mut Particles<T, D>,
+        events: &mut Vec<[T; 2]>,
+    ) -> Option<Fault> {
+        let Self {
+            walls,
+            periodic,
+            force,
+            settle,
+            dt,
+            kick,
+            predict,
+            rules,
+            track,
+        } = self;
+        let n_fluid = p.n_fluid;
+        let reflect = rules.reflect;
+        events.resize(p.x.len(), [T::zero(); 2]);
+        // One parallel sweep over every particle's state (one per quantity would wake
+        // the pool each time, and read the state again), chunk by chunk: each job
+        // zips the chunk's slices once and loops over them by index, instead of
+        // stepping a zip of a dozen iterators per particle.
+        let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
+        let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
+        let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
+        let (pressure, sound, leaked, surface) = (&mut p.p, &mut p.c, &mut p.leaked, &p.surface);
+        let wall_of = &p.wall;
+        par.install(|| {
+            x.par_chunks_mut(CHUNK)
+                .zip(v.par_chunks_mut(CHUNK))
+                .zip(v_half.par_chunks_mut(CHUNK))
+                .zip(events.par_chunks_mut(CHUNK))
+                .zip(
+                    rho.par_chunks_mut(CHUNK)
+                        .zip(rho_half.par_chunks_mut(CHUNK)),
+                )
+                .zip(u.par_chunks_mut(CHUNK).zip(u_half.par_chunks_mut(CHUNK)))
+                .zip(
+                    pressure
+                        .par_chunks_mut(CHUNK)
+                        .zip(sound.par_chunks_mut(CHUNK)),
+                )
+                .zip(leaked.par_chunks_mut(CHUNK))
+                .enumerate()
+                .filter_map(|(c, item)| {
+                    let ((((((x, v), vh), event), (rho, rh)), (u, uh)), (pressure, sound)) = item.0;
+                    let leaked = item.1;
+                    let first = c * CHUNK;
+                    let n = x.len();
+                    let (dv, drho, du) =
+                        (&dv[first..][..n], &drho[first..][..n], &du[first..][..n]);
+                    let surface = &surface[first..][..n];
+                    let (v, vh, event) = (&mut v[..n], &mut vh[..n], &mut event[..n]);
+                    let (rho, rh, u, uh) = (&mut rho[..n], &mut rh[..n], &mut u[..n], &mut uh[..n]);
+                    let (pressure, sound, leaked) =
+                        (&mut pressure[..n], &mut sound[..n], &mut leaked[..n]);
+                    let mut fault = None;
+                    for k in 0..n {
+                        let i = first + k;
+                        // Walls that do not integrate continuity keep what their
+                        // model's wall pass set.
+                        let integrates = rules.continuity || i < n_fluid;
+                        if integrates {
+                            rh[k] += drho[k] * kick;
+                            rho[k] = rh[k] + drho[k] * predict;
+                        }
+                        uh[k] += du[k] * kick;
+                        u[k] = uh[k] + du[k] * predict;
+                        let (x, vh) = (&mut x[k], &mut vh[k]);
+                        if i < n_fluid {
+                            *vh += dv[k] * kick;
+                            *x += *vh * dt;
+                            let (x0, vh0) = (*x, *vh);
+                            if reflect {
+                                for wall in walls {
+                                    wall.reflect(x, vh);
+                                }
+                            }
+                            let x1 = *x;
+                            periodic.wrap(x);
+                            v[k] = *vh + dv[k] * predict;
+                            if track {
+                                // What a reflection gave the particle, and how far a
+                                // wrap moved it along the body force (per unit mass).
+                                let reflected = (vh.norm_squared() - vh0.norm_squared())
+                                    * T::lit(0.5)
+                                    - force.dot(&(x1 - x0));
+                                let wrapped = force.dot(&(*x - x1));
+                                event[k] = [reflected, wrapped];
+                            }
+                        } else {
+                            // Walls move rigidly; one sliding along a periodic axis (the
+                            // Couette lid) wraps like the fluid. A wall pass may set
+                            // the velocity the pair terms see, so those walls move
+                            // with their wall's.
+                            let velocity = if rules.follow_wall {
+                                walls[usize::from(wall_of[i])].velocity
+                            } else {
+                                v[k]
+                            };
+                            *x += velocity * dt;
+                            periodic.wrap(x);
+                        }
+                        if integrates {
+                            (pressure[k], sound[k]) =
+                                settle.pressure(i, x, surface[k], &mut rho[k], &mut rh[k]);
+                        }
+                        // Every particle is checked (the check marks leaked ones); the
+                        // chunk reports its first fault.
+                        let found = settle.check(i, x, &v[k], rho[k], &mut leaked[k]);
+                        if fault.is_none() {
+                            fault = found;
+                        }
+                    }
+                    fault
+                })
+                .min_by_key(|&(i, _)| i)
+        })
+    }
+}
+
 /// What the end-of-step update of one particle needs besides its own state.
 #[derive(Clone, Copy)]
 struct Settle<T: Real, const D: usize> {
@@ -506,21 +746,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// and when the surface treatment is switched off.
     fn update_pressure(&mut self) {
         let settle = self.settle();
-        let p = &mut self.particles;
-        let (x, surface) = (&p.x, &p.surface);
-        let (rho, rho_half, pressure, sound) = (&mut p.rho, &mut p.rho_half, &mut p.p, &mut p.c);
-        self.par.install(|| {
-            rho.par_iter_mut()
-                .zip(rho_half.par_iter_mut())
-                .zip(pressure.par_iter_mut())
-                .zip(sound.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (((rho, rho_half), p_i), c_i))| {
-                    if B::WALL_CONTINUITY || i < settle.n_fluid {
-                        (*p_i, *c_i) = settle.pressure(i, &x[i], surface[i], rho, rho_half);
-                    }
-                });
-        });
+        settle_pressures(&self.par, settle, B::WALL_CONTINUITY, &mut self.particles);
     }
 
     /// What [`Settle`] needs from the solver.
@@ -575,46 +801,14 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             periodic,
         };
         let lists = &neighbours.chunks;
-        let eos = physics.eos;
-        par.install(|| {
-            detector.detect(&input, lists, fresh);
-            let x = &p.x;
-            p.p.par_iter_mut()
-                .zip(p.rho.par_iter_mut())
-                .zip(p.rho_half.par_iter_mut())
-                .zip(p.surface.par_iter_mut())
-                .zip(fresh.par_iter())
-                .enumerate()
-                .for_each(|(i, ((((p_i, rho), rho_half), flag), &now))| {
-                    if *flag != now {
-                        *flag = now;
-                        if now {
-                            hold_at_zero_pressure(eos.rho0, rho, rho_half);
-                        }
-                        *p_i = eos
-                            .pressure_and_sound_speed(*rho, eos.stiffness_at(x[i][1]))
-                            .0;
-                    }
-                });
-        });
+        par.install(|| detector.detect(&input, lists, fresh));
+        apply_surface_flags(par, physics.eos, fresh, p);
     }
 
     /// `h = k h0` for fluid particles flagged as surface, `h0` for the others;
     /// returns the smallest of them.
     fn apply_surface_smoothing_lengths(&mut self) -> T {
-        let k = self.surface.h_factor;
-        let p = &mut self.particles;
-        let n_fluid = p.n_fluid;
-        let (h, h0, surface) = (&mut p.h[..n_fluid], &p.h0, &p.surface);
-        self.par.install(|| {
-            h.par_iter_mut()
-                .enumerate()
-                .map(|(i, h_i)| {
-                    *h_i = if surface[i] { k * h0[i] } else { h0[i] };
-                    *h_i
-                })
-                .reduce(|| T::MAX, |a, b| a.min(b))
-        })
+        surface_smoothing_lengths(&self.par, self.surface.h_factor, &mut self.particles)
     }
 
     /// Fluid particles flagged as free surface at the latest detection (0 when
@@ -874,7 +1068,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             });
         }
         if !V::NEEDS_STRAIN {
-            self.momentum_rates::<V>(true);
+            self.momentum_rates::<V>();
             return;
         }
         let mut drho = std::mem::take(&mut self.particles.drho);
@@ -906,13 +1100,15 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.drho = drho;
         self.particles.strain = strain;
         self.stress = stress;
-        self.momentum_rates::<V>(false);
+        self.momentum_rates::<V>();
     }
 
-    /// Pass B ([`physics::momentum_and_heating`]) or, `with_continuity`, passes A and
-    /// B in one sweep ([`physics::continuity_momentum_and_heating`]; only for an
-    /// operator that needs no strain rate).
-    fn momentum_rates<V: crate::viscosity::ViscosityOperator>(&mut self, with_continuity: bool) {
+    /// Pass B ([`physics::momentum_and_heating`]) after pass A for an operator that
+    /// needs the strain rate; for one that does not, passes A and B in one sweep
+    /// ([`physics::continuity_momentum_and_heating`]). The choice is `V`'s, at compile
+    /// time, so each operator compiles one of the two.
+    fn momentum_rates<V: crate::viscosity::ViscosityOperator>(&mut self) {
+        let with_continuity = !V::NEEDS_STRAIN;
         let mut drho = if with_continuity {
             std::mem::take(&mut self.particles.drho)
         } else {
@@ -925,7 +1121,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             let f = self.fields();
-            if with_continuity {
+            if !V::NEEDS_STRAIN {
                 physics::continuity_momentum_and_heating::<T, D, K, B, V>(
                     &f,
                     &self.physics,
@@ -1078,123 +1274,25 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             a.half[k] += a.rate[k] * kick.to_f64();
             a.now[k] = a.half[k] + a.rate[k] * predict.to_f64();
         }
-        let settle = self.settle();
-        let Self {
-            particles: p,
-            walls,
-            periodic,
-            par,
-            events,
-            physics,
-            ..
-        } = self;
-        let n_fluid = p.n_fluid;
-        let reflect = B::REFLECTS;
-        let track = reflect || periodic.any();
-        events.resize(p.x.len(), [T::zero(); 2]);
-        let walls = &*walls;
-        let periodic = &*periodic;
-        let force = physics.body_force;
-        // One parallel sweep over every particle's state (one per quantity would wake
-        // the pool each time, and read the state again), chunk by chunk: each job
-        // zips the chunk's slices once and loops over them by index, instead of
-        // stepping a zip of a dozen iterators per particle.
-        let (x, v, v_half, dv) = (&mut p.x, &mut p.v, &mut p.v_half, &p.dv);
-        let (rho, rho_half, drho) = (&mut p.rho, &mut p.rho_half, &p.drho);
-        let (u, u_half, du) = (&mut p.u, &mut p.u_half, &p.du);
-        let (pressure, sound, leaked, surface) = (&mut p.p, &mut p.c, &mut p.leaked, &p.surface);
-        let wall_of = &p.wall;
-        let fault = par.install(|| {
-            x.par_chunks_mut(CHUNK)
-                .zip(v.par_chunks_mut(CHUNK))
-                .zip(v_half.par_chunks_mut(CHUNK))
-                .zip(events.par_chunks_mut(CHUNK))
-                .zip(
-                    rho.par_chunks_mut(CHUNK)
-                        .zip(rho_half.par_chunks_mut(CHUNK)),
-                )
-                .zip(u.par_chunks_mut(CHUNK).zip(u_half.par_chunks_mut(CHUNK)))
-                .zip(
-                    pressure
-                        .par_chunks_mut(CHUNK)
-                        .zip(sound.par_chunks_mut(CHUNK)),
-                )
-                .zip(leaked.par_chunks_mut(CHUNK))
-                .enumerate()
-                .filter_map(|(c, item)| {
-                    let ((((((x, v), vh), event), (rho, rh)), (u, uh)), (pressure, sound)) = item.0;
-                    let leaked = item.1;
-                    let first = c * CHUNK;
-                    let n = x.len();
-                    let (dv, drho, du) =
-                        (&dv[first..][..n], &drho[first..][..n], &du[first..][..n]);
-                    let surface = &surface[first..][..n];
-                    let (v, vh, event) = (&mut v[..n], &mut vh[..n], &mut event[..n]);
-                    let (rho, rh, u, uh) = (&mut rho[..n], &mut rh[..n], &mut u[..n], &mut uh[..n]);
-                    let (pressure, sound, leaked) =
-                        (&mut pressure[..n], &mut sound[..n], &mut leaked[..n]);
-                    let mut fault = None;
-                    for k in 0..n {
-                        let i = first + k;
-                        // Walls that do not integrate continuity keep what their
-                        // model's wall pass set.
-                        let integrates = B::WALL_CONTINUITY || i < n_fluid;
-                        if integrates {
-                            rh[k] += drho[k] * kick;
-                            rho[k] = rh[k] + drho[k] * predict;
-                        }
-                        uh[k] += du[k] * kick;
-                        u[k] = uh[k] + du[k] * predict;
-                        let (x, vh) = (&mut x[k], &mut vh[k]);
-                        if i < n_fluid {
-                            *vh += dv[k] * kick;
-                            *x += *vh * dt;
-                            let (x0, vh0) = (*x, *vh);
-                            if reflect {
-                                for wall in walls {
-                                    wall.reflect(x, vh);
-                                }
-                            }
-                            let x1 = *x;
-                            periodic.wrap(x);
-                            v[k] = *vh + dv[k] * predict;
-                            if track {
-                                // What a reflection gave the particle, and how far a
-                                // wrap moved it along the body force (per unit mass).
-                                let reflected = (vh.norm_squared() - vh0.norm_squared())
-                                    * T::lit(0.5)
-                                    - force.dot(&(x1 - x0));
-                                let wrapped = force.dot(&(*x - x1));
-                                event[k] = [reflected, wrapped];
-                            }
-                        } else {
-                            // Walls move rigidly; one sliding along a periodic axis (the
-                            // Couette lid) wraps like the fluid. A wall pass may set
-                            // the velocity the pair terms see, so those walls move
-                            // with their wall's.
-                            let velocity = if B::HAS_WALL_PASS {
-                                walls[usize::from(wall_of[i])].velocity
-                            } else {
-                                v[k]
-                            };
-                            *x += velocity * dt;
-                            periodic.wrap(x);
-                        }
-                        if integrates {
-                            (pressure[k], sound[k]) =
-                                settle.pressure(i, x, surface[k], &mut rho[k], &mut rh[k]);
-                        }
-                        // Every particle is checked (the check marks leaked ones); the
-                        // chunk reports its first fault.
-                        let found = settle.check(i, x, &v[k], rho[k], &mut leaked[k]);
-                        if fault.is_none() {
-                            fault = found;
-                        }
-                    }
-                    fault
-                })
-                .min_by_key(|&(i, _)| i)
-        });
+        let rules = WallRules {
+            continuity: B::WALL_CONTINUITY,
+            reflect: B::REFLECTS,
+            follow_wall: B::HAS_WALL_PASS,
+        };
+        let track = rules.reflect || self.periodic.any();
+        let n_fluid = self.particles.n_fluid;
+        let fault = Sweep {
+            walls: &self.walls,
+            periodic: &self.periodic,
+            force: self.physics.body_force,
+            settle: self.settle(),
+            dt,
+            kick,
+            predict,
+            rules,
+            track,
+        }
+        .run(&self.par, &mut self.particles, &mut self.events);
         if track {
             let a = &mut self.accounts;
             for (e, m) in self.events.iter().zip(&self.particles.m).take(n_fluid) {
