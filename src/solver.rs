@@ -1121,6 +1121,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
             let f = self.fields();
+            // The constant itself, not the captured `with_continuity`: a branch on a
+            // constant is dropped at monomorphisation, so each operator compiles only
+            // the pass it runs.
             if !V::NEEDS_STRAIN {
                 physics::continuity_momentum_and_heating::<T, D, K, B, V>(
                     &f,
