@@ -45,6 +45,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 use criterion::{measurement::WallTime, SamplingMode, Throughput};
 use sphlab::boundary::Morris1997;
+use sphlab::diffusion::NoDiffusion;
 use sphlab::kernel::{CubicSpline, Kernel};
 use sphlab::neighbours::{Neighbours, SearchInput};
 use sphlab::physics::{self, Physics};
@@ -207,7 +208,14 @@ fn density_case<T: Real, const D: usize>(
     group.bench_function(id::<T, D>(n), |b| {
         b.iter(|| {
             par.install(|| {
-                physics::continuity_and_strain::<T, D, CubicSpline, Morris1997, DeviatoricStress>(
+                physics::continuity_and_strain::<
+                    T,
+                    D,
+                    CubicSpline,
+                    Morris1997,
+                    DeviatoricStress,
+                    NoDiffusion,
+                >(
                     black_box(&f),
                     &s.physics,
                     lists,

@@ -66,9 +66,11 @@
 
 pub mod boundary;
 pub mod case;
+pub mod diffusion;
 pub mod eos;
 pub mod implicit;
 pub mod kernel;
+pub mod lanes;
 pub mod neighbours;
 pub mod output;
 pub mod particles;
@@ -83,6 +85,7 @@ pub mod simd;
 pub mod simulation;
 pub mod solver;
 pub mod surface;
+pub mod terms;
 pub mod viscosity;
 
 pub use real::Real;

@@ -4,18 +4,33 @@
 //! its own outputs, so the passes run in parallel without locks or atomics and give
 //! the same bits on any number of threads.
 //!
+//! A pass is a composition of the pair terms of [`crate::terms`], of the viscosity
+//! operator ([`crate::viscosity`]) and of the density-diffusion model
+//! ([`crate::diffusion`]), each written once over [`Lane`]. `for_each_pair` hands
+//! a particle's fluid neighbours to the pass in batches of [`LANES`], where the
+//! terms run in vector lanes, and its other neighbours (wall particles) one at a
+//! time, where the same terms run for one pair and the wall's own terms (the wall
+//! force of the boundary model, the extrapolated velocity, the wall power of the
+//! energy budget) are added.
+//!
 //! Convention: `x_ij = x_i − x_j`, `v_ij = v_i − v_j`, `grad_w = ∇_i W(x_ij, h_ij)`,
 //! `h_ij = (h_i + h_j)/2`, which keeps every pair force antisymmetric.
 
 use crate::boundary::{BoundaryModel, Wall, WallParams};
+use crate::diffusion::{DensityDiffusion, DiffusionPair, DiffusionParams, NoDiffusion};
 use crate::eos::Tait;
 use crate::kernel::{Kernel, KernelAt};
+use crate::lanes::{build, Lane, Lanes, LANES};
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
-use crate::simd::Simd;
+use crate::simd::{simd_copies, Simd};
+use crate::terms::{
+    continuity, gradient, pressure_force, viscous_heating, PairGeometry, PairSmoothing,
+    PressureForce, PressureOf,
+};
 use crate::viscosity::{Inviscid, Morris1997Laplacian, ViscosityOperator, ViscousPair};
 use crate::{Real, Tensor, Vector};
-use multiversion::{multiversion, target::match_target};
 use rayon::prelude::*;
+use std::marker::PhantomData;
 
 /// Monaghan's artificial viscosity (eqs. 15–16).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,6 +56,8 @@ pub struct Physics<T: Real, const D: usize> {
     pub av: ArtificialViscosity<T>,
     /// Wall parameters.
     pub walls: WallParams<T>,
+    /// Density-diffusion parameters ([`crate::diffusion`]).
+    pub diffusion: DiffusionParams<T>,
 }
 
 impl<T: Real, const D: usize> Physics<T, D> {
@@ -69,6 +86,7 @@ impl<T: Real, const D: usize> Physics<T, D> {
                 lj_r0: T::zero(),
                 beta_max: T::lit(1.5),
             },
+            diffusion: DiffusionParams::default(),
         }
     }
 }
@@ -138,53 +156,6 @@ impl<T: Real, const D: usize> Fields<'_, T, D> {
     }
 }
 
-/// The geometry of one (i, j) pair, shared by every pass.
-struct Pair<T: Real, const D: usize> {
-    x_ij: Vector<T, D>,
-    r2: T,
-    r: T,
-    h_ij: T,
-    grad: Vector<T, D>,
-}
-
-/// `x_ij` (minimum image), `r`, `h_ij = (h_i + h_j)/2` and `∇_i W_ij` for particle `i`
-/// at `x_i` with smoothing length `h_i` (and its kernels `kernels`) and its neighbour
-/// `j`; `None` for coincident particles, which exert no force (the kernel gradient
-/// vanishes at r = 0).
-#[inline(always)]
-fn pair<T: Real, const D: usize, K: Kernel>(
-    f: &Fields<'_, T, D>,
-    x_i: &Vector<T, D>,
-    h_i: T,
-    kernels: &mut PairKernels<T, D, K>,
-    j: usize,
-) -> Option<Pair<T, D>> {
-    let x_ij = f.periodic.separation(x_i, &f.x[j]);
-    let r2 = x_ij.norm_squared();
-    let r = r2.sqrt();
-    let h_j = f.h[j];
-    let h_ij = (h_i + h_j) * T::lit(0.5);
-    if r <= coincidence_radius(h_ij) {
-        return None;
-    }
-    let dw = kernels.at(h_i, h_j, h_ij).dw_dr(r);
-    let grad = x_ij * (dw / r);
-    Some(Pair {
-        x_ij,
-        r2,
-        r,
-        h_ij,
-        grad,
-    })
-}
-
-/// The distance below which a pair of smoothing length `h_ij` counts as coincident
-/// and exerts nothing: `10⁻⁹ h_ij`.
-#[inline(always)]
-fn coincidence_radius<T: Real>(h_ij: T) -> T {
-    h_ij * T::lit(1e-9)
-}
-
 /// The kernels of particle `i`'s pairs. Equal smoothing lengths (the usual case) give
 /// `h_ij = h_i` exactly, so i's kernel, built once per particle, stands in for the
 /// per-pair one; for another `h_j` the kernel of the latest such `h_j` is kept, since
@@ -228,16 +199,16 @@ impl<T: Real, const D: usize, K: Kernel> PairKernels<T, D, K> {
 /// fluid pairs of the default dam break.
 struct OtherSmoothing<T, const D: usize, K> {
     h_j: T,
-    h_ij: T,
+    smoothing: PairSmoothing<T>,
     kernel: KernelAt<T, D, K>,
 }
 
 impl<T: Real, const D: usize, K: Kernel> OtherSmoothing<T, D, K> {
     /// No other `h_j` yet: `h_j = h_i`, which never asks for a switch.
-    fn new(h_i: T, kernel: KernelAt<T, D, K>) -> Self {
+    fn new(h_i: T, kernel: KernelAt<T, D, K>, smoothing: PairSmoothing<T>) -> Self {
         Self {
             h_j: h_i,
-            h_ij: h_i,
+            smoothing,
             kernel,
         }
     }
@@ -249,12 +220,13 @@ impl<T: Real, const D: usize, K: Kernel> OtherSmoothing<T, D, K> {
         h_j != self.h_j
     }
 
-    /// Takes the kernel of `h_ij = (h_i + h_j)/2`.
+    /// Takes the kernel and constants of `h_ij = (h_i + h_j)/2`.
     #[inline(never)]
-    fn switch(&mut self, h_i: T, h_j: T) {
+    fn switch(&mut self, h_i: T, h_j: T, epsilon2: T) {
         self.h_j = h_j;
-        self.h_ij = (h_i + h_j) * T::lit(0.5);
-        self.kernel = K::at::<T, D>(self.h_ij);
+        let h_ij = (h_i + h_j) * T::lit(0.5);
+        self.smoothing = PairSmoothing::new(h_ij, epsilon2);
+        self.kernel = K::at::<T, D>(h_ij);
     }
 }
 
@@ -282,6 +254,205 @@ impl<T: Real> WallDistance<T> {
             self.distance = f.walls[wall as usize].distance(x_i);
         }
         self.distance
+    }
+}
+
+/// The geometry of the pairs of `i` (at `x_i`, moving at `v_i`) and its neighbours
+/// `j` (one, `S = T`, or a batch), loaded straight from the fields into lane values
+/// (not stored one by one and read back as vectors, which would stall store
+/// forwarding), with the pair kernel `kernel`.
+#[inline(always)]
+fn geometry<T: Real, S: Lane<T>, const D: usize, K: Kernel>(
+    f: &Fields<'_, T, D>,
+    x_i: &Vector<T, D>,
+    v_i: &Vector<T, D>,
+    j: S::Index,
+    kernel: &KernelAt<T, D, K>,
+    coincident: T,
+) -> PairGeometry<S, D> {
+    // The neighbours' positions and velocities into lanes first, then the
+    // differences lane-wise, so that they run as vector subtractions.
+    let zero = S::splat(T::zero());
+    let mut x_ij: [S; D] = build(zero, |a| S::gather(j, |j| f.x[j][a]));
+    let mut v_ij: [S; D] = build(zero, |a| S::gather(j, |j| f.v[j][a]));
+    for a in 0..D {
+        x_ij[a] = S::splat(x_i[a]) - x_ij[a];
+        v_ij[a] = S::splat(v_i[a]) - v_ij[a];
+    }
+    if f.periodic.any() {
+        for (a, x) in x_ij.iter_mut().enumerate() {
+            *x = x.map(|d| f.periodic.image_on(a, d));
+        }
+    }
+    PairGeometry::new(x_ij, v_ij, kernel, coincident)
+}
+
+/// What the per-pair path of every pass starts from: the geometry of `i` and its
+/// neighbour `j` at `h_ij = (h_i + h_j)/2` (kernel from `kernels`) with that pair
+/// smoothing's constants, or `None` for a coincident pair, which exerts nothing.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn single_pair<T: Real, const D: usize, K: Kernel>(
+    f: &Fields<'_, T, D>,
+    x_i: &Vector<T, D>,
+    v_i: &Vector<T, D>,
+    h_i: T,
+    kernels: &mut PairKernels<T, D, K>,
+    j: usize,
+    epsilon2: T,
+) -> Option<(PairGeometry<T, D>, PairSmoothing<T>)> {
+    let h_j = f.h[j];
+    let h_ij = (h_i + h_j) * T::lit(0.5);
+    let smoothing = PairSmoothing::new(h_ij, epsilon2);
+    let kernel = *kernels.at(h_i, h_j, h_ij);
+    let geo = geometry::<T, T, D, K>(f, x_i, v_i, j, &kernel, smoothing.coincident);
+    (geo.r > smoothing.coincident).then_some((geo, smoothing))
+}
+
+/// `[−u_0, …, −u_(D−1)]`.
+#[inline(always)]
+fn negated<T: Real, S: Lane<T>, const D: usize>(u: &[S; D]) -> [S; D] {
+    build(u[0], |a| -u[a])
+}
+
+/// The density-diffusion term of `Dd` for fluid particle `i` and its fluid
+/// neighbours `j` ([`crate::diffusion`]).
+#[inline(always)]
+fn diffusion<T: Real, S: Lane<T>, const D: usize, Dd: DensityDiffusion>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    j: S::Index,
+    geo: &PairGeometry<S, D>,
+    h_ij: T,
+) -> S {
+    let pair = DiffusionPair {
+        geo,
+        h_ij: S::splat(h_ij),
+        rho_i: S::splat(f.rho[i]),
+        rho_j: S::load(f.rho, j),
+        volume_j: S::load(f.volume, j),
+        c_i: S::splat(f.c[i]),
+        c_j: S::load(f.c, j),
+    };
+    Dd::rate(&pair, &phys.diffusion)
+}
+
+/// The neighbours `j` of one lane batch, added one at a time or [`LANES`] at once.
+struct LaneIndices {
+    len: usize,
+    j: [usize; LANES],
+}
+
+impl LaneIndices {
+    fn new() -> Self {
+        Self {
+            len: 0,
+            j: [0; LANES],
+        }
+    }
+
+    /// Adds neighbour `j`; true when the batch is full.
+    #[inline(always)]
+    fn push(&mut self, j: usize) -> bool {
+        self.j[self.len] = j;
+        self.len += 1;
+        self.len == LANES
+    }
+
+    /// Fills the batch with the [`LANES`] neighbours of `run`.
+    #[inline(always)]
+    fn fill(&mut self, run: &[u32]) {
+        self.j = std::array::from_fn(|l| run[l] as usize);
+        self.len = LANES;
+    }
+
+    /// The batch's indices, unused lanes set to `i` (a coincident pair, which adds
+    /// exact zeros), and the batch emptied.
+    #[inline(always)]
+    fn take(&mut self, i: usize) -> [usize; LANES] {
+        for l in self.len..LANES {
+            self.j[l] = i;
+        }
+        self.len = 0;
+        self.j
+    }
+}
+
+/// What a pass does with the pairs of one particle that [`for_each_pair`] hands it.
+trait PairSink<T: Real, const D: usize, K: Kernel> {
+    /// A batch of [`LANES`] fluid neighbours `j` of one smoothing length, with its
+    /// kernel and constants: the batch of `i`'s own `h` (`own`) or the other one.
+    fn lanes(
+        &mut self,
+        f: &Fields<'_, T, D>,
+        j: [usize; LANES],
+        kernel: &KernelAt<T, D, K>,
+        smoothing: &PairSmoothing<T>,
+        own: bool,
+    );
+    /// One neighbour `j` by the per-pair path.
+    fn single(&mut self, f: &Fields<'_, T, D>, j: usize);
+}
+
+/// The batching of one particle's pairs, shared by the passes: with `batched`, the
+/// fluid neighbours of particle `i` go to `sink` [`LANES`] at a time — those of `i`'s
+/// own `h` in one batch, those of another `h` ([`OtherSmoothing`]) in the other —
+/// and every other neighbour one by one. The leading neighbours of `i`'s own `h`
+/// (`ChunkNeighbours::same_h`) go to the lanes without a test. Unused lanes of the
+/// last batches hold `i` itself (a coincident pair, which adds exact zeros).
+#[inline(always)]
+fn for_each_pair<T: Real, const D: usize, K: Kernel, P: PairSink<T, D, K>>(
+    f: &Fields<'_, T, D>,
+    i: usize,
+    (neighbours, same_h): (&[u32], usize),
+    batched: bool,
+    epsilon2: T,
+    sink: &mut P,
+) {
+    let h_i = f.h[i];
+    let own_kernel = K::at::<T, D>(h_i);
+    let own_smoothing = PairSmoothing::new(h_i, epsilon2);
+    let mut own = LaneIndices::new();
+    let mut others = LaneIndices::new();
+    let mut other = OtherSmoothing::new(h_i, own_kernel, own_smoothing);
+    let (same, rest) = neighbours.split_at(if batched { same_h } else { 0 });
+    let mut runs = same.chunks_exact(LANES);
+    for run in &mut runs {
+        own.fill(run);
+        sink.lanes(f, own.take(i), &own_kernel, &own_smoothing, true);
+    }
+    for &j in runs.remainder() {
+        own.push(j as usize);
+    }
+    for &j in rest {
+        let j = j as usize;
+        if batched && j < f.n_fluid {
+            let h_j = f.h[j];
+            if h_j == h_i {
+                if own.push(j) {
+                    sink.lanes(f, own.take(i), &own_kernel, &own_smoothing, true);
+                }
+                continue;
+            }
+            if other.differs(h_j) {
+                if others.len > 0 {
+                    sink.lanes(f, others.take(i), &other.kernel, &other.smoothing, false);
+                }
+                other.switch(h_i, h_j, epsilon2);
+            }
+            if others.push(j) {
+                sink.lanes(f, others.take(i), &other.kernel, &other.smoothing, false);
+            }
+            continue;
+        }
+        sink.single(f, j);
+    }
+    if own.len > 0 {
+        sink.lanes(f, own.take(i), &own_kernel, &own_smoothing, true);
+    }
+    if others.len > 0 {
+        sink.lanes(f, others.take(i), &other.kernel, &other.smoothing, false);
     }
 }
 
@@ -314,7 +485,7 @@ pub fn particle_terms<T: Real>(
 /// deviatoric strain rate ε and `ε/ρ²` (`stress`, what pass B reads). Boundary
 /// particles gather from fluid neighbours only. Reads `f.volume`, not `f.strain` or
 /// `f.stress`.
-pub fn continuity_and_strain<T, const D: usize, K, B, V>(
+pub fn continuity_and_strain<T, const D: usize, K, B, V, Dd>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     lists: &[ChunkNeighbours],
@@ -326,7 +497,9 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
     K: Kernel,
     B: BoundaryModel,
     V: ViscosityOperator,
+    Dd: DensityDiffusion,
 {
+    let wide = f.simd.allows_wide();
     drho.par_chunks_mut(CHUNK)
         .zip(strain.par_chunks_mut(CHUNK))
         .zip(stress.par_chunks_mut(CHUNK))
@@ -340,7 +513,7 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
                 .zip(stress.iter_mut());
             for (k, ((drho_i, strain_i), stress_i)) in outputs.enumerate() {
                 let i = c * CHUNK + k;
-                let (d, s) = pass_a_particle::<T, D, K, B, V>(f, phys, i, list.split(k));
+                let (d, s) = pass_a_particle::<T, D, K, B, V, Dd>(wide, f, phys, i, list.split(k));
                 *drho_i = d;
                 *strain_i = s;
                 if V::NEEDS_STRAIN {
@@ -350,299 +523,183 @@ pub fn continuity_and_strain<T, const D: usize, K, B, V>(
         });
 }
 
-/// The geometry of a batch of pairs `(i, j_l)`, loaded straight from the fields into
-/// lane values (not stored one by one and read back as vectors, which would stall
-/// store forwarding): `x_ij` and `v_ij` per component, `r²`, `v_ij · x_ij`, and the
-/// factor `g` of `∇_i W = x_ij g`, zero for coincident pairs (`r ≤ coincident`).
-struct LaneGeometry<T, const D: usize> {
-    x_ij: [[T; LANES]; D],
-    v_ij: [[T; LANES]; D],
-    r2: [T; LANES],
-    vr: [T; LANES],
-    g: [T; LANES],
+/// Pass A's sums for one particle: the density rate and the velocity gradient
+/// `Σ V_j v_ji ⊗ ∇_i W` (entry `[a][b]`), per lane or for the per-pair path.
+#[derive(Clone, Copy)]
+struct StrainSums<S, const D: usize> {
+    drho: S,
+    grad_v: [[S; D]; D],
 }
 
-#[inline(always)]
-fn lane_geometry<T: Real, const D: usize, K: Kernel>(
-    f: &Fields<'_, T, D>,
-    kernel: &KernelAt<T, D, K>,
-    x_i: &Vector<T, D>,
-    v_i: &Vector<T, D>,
-    j: &[usize; LANES],
-    coincident: T,
-) -> LaneGeometry<T, D> {
-    let zero = [T::zero(); LANES];
-    let mut geo = LaneGeometry {
-        x_ij: [zero; D],
-        v_ij: [zero; D],
-        r2: zero,
-        vr: zero,
-        g: zero,
-    };
-    // The neighbours' positions and velocities into lanes first, then the
-    // differences lane-wise, so that they run as vector subtractions.
-    for (l, &j) in j.iter().enumerate() {
-        for a in 0..D {
-            geo.x_ij[a][l] = f.x[j][a];
-            geo.v_ij[a][l] = f.v[j][a];
-        }
-    }
-    for a in 0..D {
-        for l in 0..LANES {
-            geo.x_ij[a][l] = x_i[a] - geo.x_ij[a][l];
-            geo.v_ij[a][l] = v_i[a] - geo.v_ij[a][l];
-        }
-    }
-    if f.periodic.any() {
-        for l in 0..LANES {
-            let x = f
-                .periodic
-                .minimum_image(Vector::from_fn(|a, _| geo.x_ij[a][l]));
-            for a in 0..D {
-                geo.x_ij[a][l] = x[a];
-            }
-        }
-    }
-    for l in 0..LANES {
-        let mut r2 = T::zero();
-        let mut vr = T::zero();
-        for a in 0..D {
-            r2 += geo.x_ij[a][l] * geo.x_ij[a][l];
-            vr += geo.v_ij[a][l] * geo.x_ij[a][l];
-        }
-        let r = r2.sqrt();
-        let dw_over_r = kernel.dw_dr(r) / r;
-        geo.r2[l] = r2;
-        geo.vr[l] = vr;
-        geo.g[l] = if r > coincident { dw_over_r } else { T::zero() };
-    }
-    geo
-}
-
-/// Pass A's fluid neighbours of a fluid particle `i` of one smoothing length `h_ij`
-/// (`i`'s own, or that of [`OtherSmoothing`]), batched [`LANES`] at a time as in
-/// [`FluidLanes`]: the density rate and the velocity gradient `Σ V_j v_ji ⊗ ∇_i W`.
-/// Unused lanes hold `i` itself.
-struct StrainLanes<T, const D: usize> {
-    batch: LaneIndices,
-    drho: [T; LANES],
-    grad_v: [[[T; LANES]; D]; D],
-}
-
-impl<T: Real, const D: usize> StrainLanes<T, D> {
-    fn new() -> Self {
-        let zero = [T::zero(); LANES];
+impl<S: Copy, const D: usize> StrainSums<S, D> {
+    fn new<T: Real>() -> Self
+    where
+        S: Lane<T>,
+    {
+        let zero = S::splat(T::zero());
         Self {
-            batch: LaneIndices::new(),
             drho: zero,
             grad_v: [[zero; D]; D],
         }
     }
 
+    /// Adds one pair (or batch): its density rate and, with `strain`, its part of
+    /// the velocity gradient with `v_ji` as the viscous terms see it.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn flush<K: Kernel>(
+    fn add<T: Real>(
+        &mut self,
+        geo: &PairGeometry<S, D>,
+        m_j: S,
+        volume_j: S,
+        v_ji: &[S; D],
+        strain: bool,
+    ) where
+        S: Lane<T>,
+    {
+        self.drho += continuity(m_j, geo);
+        if strain {
+            gradient(&mut self.grad_v, v_ji, volume_j, geo);
+        }
+    }
+}
+
+/// Pass A for one particle `i`: [`StrainSums`] over its pairs as [`for_each_pair`]
+/// hands them over.
+struct PassA<'a, T: Real, const D: usize, K, B, V, Dd> {
+    phys: &'a Physics<T, D>,
+    i: usize,
+    x_i: Vector<T, D>,
+    v_i: Vector<T, D>,
+    kernels: PairKernels<T, D, K>,
+    wall_distance: WallDistance<T>,
+    // The lane sums of i's own h and of the other h, and those of the per-pair path.
+    lanes: [StrainSums<Lanes<T>, D>; 2],
+    sums: StrainSums<T, D>,
+    models: PhantomData<(B, V, Dd)>,
+}
+
+impl<T, const D: usize, K, B, V, Dd> PairSink<T, D, K> for PassA<'_, T, D, K, B, V, Dd>
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+    Dd: DensityDiffusion,
+{
+    #[inline(always)]
+    fn lanes(
         &mut self,
         f: &Fields<'_, T, D>,
+        j: [usize; LANES],
         kernel: &KernelAt<T, D, K>,
-        i: usize,
-        x_i: &Vector<T, D>,
-        v_i: &Vector<T, D>,
-        coincident: T,
-        strain: bool,
+        smoothing: &PairSmoothing<T>,
+        own: bool,
     ) {
-        let j = self.batch.take(i);
-        let geo = lane_geometry(f, kernel, x_i, v_i, &j, coincident);
-        let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
-        let m = j.map(|j| f.m[j]);
-        let volume = j.map(|j| f.volume[j]);
-        for l in 0..LANES {
-            let g = geo.g[l];
-            self.drho[l] += m[l] * (geo.vr[l] * g);
-            if strain {
-                // v_ji ⊗ ∇_i W V_j with v_ji = −v_ij.
-                for (row, v) in self.grad_v.iter_mut().zip(v_ij) {
-                    let va = -v[l] * volume[l];
-                    for (entry, x) in row.iter_mut().zip(x_ij) {
-                        entry[l] += va * (x[l] * g);
-                    }
-                }
-            }
+        let geo = geometry(f, &self.x_i, &self.v_i, j, kernel, smoothing.coincident);
+        let (m, volume) = (Lane::load(f.m, j), Lane::load(f.volume, j));
+        let sums = &mut self.lanes[usize::from(!own)];
+        sums.add(&geo, m, volume, &negated(&geo.v_ij), V::NEEDS_STRAIN);
+        if Dd::ACTIVE {
+            sums.drho += diffusion::<T, _, D, Dd>(f, self.phys, self.i, j, &geo, smoothing.h);
         }
     }
-}
 
-// One call per particle, not per pair: kept out of line so profiles name it.
-#[inline(never)]
-fn pass_a_particle<T, const D: usize, K, B, V>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (T, Tensor<T, D>)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    if f.simd.allows_wide() {
-        pass_a_wide::<T, D, K, B, V>(f, phys, i, neighbours)
-    } else {
-        pass_a_baseline::<T, D, K, B, V>(f, phys, i, neighbours)
-    }
-}
-
-/// [`pass_a_body`] compiled for AVX2 and FMA, run where the CPU has them. On a CPU
-/// without them the dispatcher's default copy runs [`pass_a_baseline`], so the
-/// baseline code is compiled once, not once here and once there.
-#[multiversion(targets("x86_64+avx2+fma"))]
-fn pass_a_wide<T, const D: usize, K, B, V>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (T, Tensor<T, D>)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    match_target! {
-        "x86_64+avx2+fma" => pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours),
-        _ => pass_a_baseline::<T, D, K, B, V>(f, phys, i, neighbours),
-    }
-}
-
-/// [`pass_a_body`] for the target's baseline instruction set.
-#[inline(never)]
-fn pass_a_baseline<T, const D: usize, K, B, V>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (T, Tensor<T, D>)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    pass_a_body::<T, D, K, B, V>(f, phys, i, neighbours)
-}
-
-#[inline(always)]
-fn pass_a_body<T, const D: usize, K, B, V>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    (neighbours, same_h): (&[u32], usize),
-) -> (T, Tensor<T, D>)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    let x_i = f.x[i];
-    let v_i = f.v[i];
-    let h_i = f.h[i];
-    let mut kernels = PairKernels::<T, D, K>::new(h_i);
-    let fluid_i = i < f.n_fluid;
-    let mut wall_distance = WallDistance::new();
-    let mut drho = T::zero();
-    let mut grad_v = Tensor::<T, D>::zeros();
-    let f = &f.resliced();
-    let batched = f.lanes && fluid_i;
-    let strain = V::NEEDS_STRAIN;
-    // Fluid neighbours of i's own h in `lanes`, of another h in `other_lanes`.
-    let mut lanes = StrainLanes::<T, D>::new();
-    let mut other_lanes = StrainLanes::<T, D>::new();
-    let lane_kernel = K::at::<T, D>(h_i);
-    let mut other = OtherSmoothing::new(h_i, lane_kernel);
-    let coincident = coincidence_radius::<T>;
-    // The leading neighbours of i's own h (`ChunkNeighbours::same_h`) go to the lanes
-    // without a test; the rest are sorted one by one.
-    let (same, rest) = neighbours.split_at(if batched { same_h } else { 0 });
-    let mut runs = same.chunks_exact(LANES);
-    for run in &mut runs {
-        lanes.batch.fill(run);
-        lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
-    }
-    for &j in runs.remainder() {
-        lanes.batch.push(j as usize);
-    }
-    for &j in rest {
-        let j = j as usize;
-        if batched && j < f.n_fluid {
-            let h_j = f.h[j];
-            if h_j == h_i {
-                if lanes.batch.push(j) {
-                    lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
-                }
-                continue;
-            }
-            if other.differs(h_j) {
-                if other_lanes.batch.len > 0 {
-                    let eps = coincident(other.h_ij);
-                    other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
-                }
-                other.switch(h_i, h_j);
-            }
-            if other_lanes.batch.push(j) {
-                let eps = coincident(other.h_ij);
-                other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
-            }
-            continue;
-        }
-        let Some(Pair { grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j) else {
-            continue;
+    #[inline(always)]
+    fn single(&mut self, f: &Fields<'_, T, D>, j: usize) {
+        let (i, h_i) = (self.i, f.h[self.i]);
+        let epsilon2 = T::zero();
+        let Some((geo, smoothing)) =
+            single_pair(f, &self.x_i, &self.v_i, h_i, &mut self.kernels, j, epsilon2)
+        else {
+            return;
         };
-        let v_ij = v_i - f.v[j];
-        drho += f.m[j] * v_ij.dot(&grad);
-        if V::NEEDS_STRAIN {
-            // v_ji as the viscous terms see it: across a wall, the extrapolated
-            // (no-slip) velocity of the boundary particle.
-            let v_ji = if fluid_i && j >= f.n_fluid {
-                let d_a = if B::NEEDS_WALL_DISTANCE {
-                    wall_distance.of(f, &x_i, j)
-                } else {
-                    T::zero()
-                };
-                -B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], &phys.walls)
-            } else if !fluid_i {
-                wall_relative_velocity::<T, D, B>(f, phys, i, j)
+        let fluid_i = i < f.n_fluid;
+        // v_ji as the viscous terms see it: across a wall, the extrapolated (no-slip)
+        // velocity of the boundary particle.
+        let v_ji = if !V::NEEDS_STRAIN {
+            geo.v_ij
+        } else if fluid_i && j >= f.n_fluid {
+            let d_a = if B::NEEDS_WALL_DISTANCE {
+                self.wall_distance.of(f, &self.x_i, j)
             } else {
-                -v_ij
+                T::zero()
             };
-            grad_v += (v_ji * f.volume[j]) * grad.transpose();
+            let walls = &self.phys.walls;
+            let v_aj = B::viscous_relative_velocity(&self.v_i, &f.v[j], d_a, f.depth[j], walls);
+            negated(&v_aj.into())
+        } else if !fluid_i {
+            wall_relative_velocity::<T, D, B>(f, self.phys, i, j).into()
+        } else {
+            negated(&geo.v_ij)
+        };
+        self.sums
+            .add(&geo, f.m[j], f.volume[j], &v_ji, V::NEEDS_STRAIN);
+        if Dd::ACTIVE && fluid_i && j < f.n_fluid {
+            self.sums.drho += diffusion::<T, T, D, Dd>(f, self.phys, i, j, &geo, smoothing.h);
         }
     }
+}
+
+simd_copies! {
+    /// Pass A for particle `i` ([`pass_a_body`]), one call per particle.
+    fn pass_a_particle[T, const D: usize, K, B, V, Dd](
+        f: &Fields<'_, T, D>,
+        phys: &Physics<T, D>,
+        i: usize,
+        neighbours: (&[u32], usize),
+    ) -> (T, Tensor<T, D>)
+    where [T: Real, K: Kernel, B: BoundaryModel, V: ViscosityOperator, Dd: DensityDiffusion]
+    { pass_a_body::<T, D, K, B, V, Dd> }
+}
+
+/// Pass A for particle `i`: the continuity term and (when `V` needs it) the
+/// velocity-gradient term of every pair, the fluid pairs of a fluid particle in
+/// lanes; the density rate and the deviatoric strain rate.
+#[inline(always)]
+fn pass_a_body<T, const D: usize, K, B, V, Dd>(
+    f: &Fields<'_, T, D>,
+    phys: &Physics<T, D>,
+    i: usize,
+    neighbours: (&[u32], usize),
+) -> (T, Tensor<T, D>)
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+    Dd: DensityDiffusion,
+{
+    let f = &f.resliced();
+    let mut pass = PassA::<T, D, K, B, V, Dd> {
+        phys,
+        i,
+        x_i: f.x[i],
+        v_i: f.v[i],
+        kernels: PairKernels::new(f.h[i]),
+        wall_distance: WallDistance::new(),
+        lanes: [StrainSums::new(); 2],
+        sums: StrainSums::new(),
+        models: PhantomData,
+    };
+    let batched = f.lanes && i < f.n_fluid;
+    for_each_pair(f, i, neighbours, batched, T::zero(), &mut pass);
+    let mut sums = pass.sums;
     if batched {
-        if lanes.batch.len > 0 {
-            lanes.flush(f, &lane_kernel, i, &x_i, &v_i, coincident(h_i), strain);
-        }
-        if other_lanes.batch.len > 0 {
-            let eps = coincident(other.h_ij);
-            other_lanes.flush(f, &other.kernel, i, &x_i, &v_i, eps, strain);
-        }
-        let sum = |v: &[T; LANES]| v.iter().fold(T::zero(), |a, &b| a + b);
-        for batch in [&lanes, &other_lanes] {
-            drho += sum(&batch.drho);
+        for lanes in &pass.lanes {
+            sums.drho += lanes.drho.total();
             for a in 0..D {
                 for b in 0..D {
-                    grad_v[(a, b)] += sum(&batch.grad_v[a][b]);
+                    sums.grad_v[a][b] += lanes.grad_v[a][b].total();
                 }
             }
         }
     }
     let strain = if V::NEEDS_STRAIN {
-        deviatoric(&grad_v)
+        deviatoric(&Tensor::from_fn(|a, b| sums.grad_v[a][b]))
     } else {
         Tensor::zeros()
     };
-    (drho, strain)
+    (sums.drho, strain)
 }
 
 /// The deviatoric strain rate of a velocity gradient `g` (SPEC eq. 14):
@@ -691,6 +748,7 @@ pub fn momentum<T, const D: usize, K, B, V>(
     B: BoundaryModel,
     V: ViscosityOperator,
 {
+    let wide = f.simd.allows_wide();
     dv.par_chunks_mut(CHUNK)
         .zip(lists.par_iter())
         .enumerate()
@@ -699,7 +757,14 @@ pub fn momentum<T, const D: usize, K, B, V>(
             for (k, dv_i) in dv.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
                 *dv_i = if i < f.n_fluid {
-                    pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.split(k)).0
+                    pass_b_particle::<T, D, K, B, V, NoDiffusion, false>(
+                        wide,
+                        f,
+                        phys,
+                        i,
+                        list.split(k),
+                    )
+                    .0
                 } else {
                     Vector::zeros()
                 };
@@ -724,6 +789,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
     B: BoundaryModel,
     V: ViscosityOperator,
 {
+    let wide = f.simd.allows_wide();
     dv.par_chunks_mut(CHUNK)
         .zip(du.par_chunks_mut(CHUNK))
         .zip(lists.par_iter().zip(sums.par_iter_mut()))
@@ -734,8 +800,13 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
             for (k, (dv_i, du_i)) in dv.iter_mut().zip(du.iter_mut()).enumerate() {
                 let i = c * CHUNK + k;
                 (*dv_i, *du_i) = if i < f.n_fluid {
-                    let (a, heat, _) =
-                        pass_b_particle::<T, D, K, B, V, false>(f, phys, i, list.split(k));
+                    let (a, heat, _) = pass_b_particle::<T, D, K, B, V, NoDiffusion, false>(
+                        wide,
+                        f,
+                        phys,
+                        i,
+                        list.split(k),
+                    );
                     chunk.add_fluid(f, i, &a, &heat.walls);
                     (a, heat.du)
                 } else {
@@ -758,7 +829,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
 /// When `V` needs the strain rate: pass B would read strain rates pass A has not
 /// written yet.
 #[allow(clippy::too_many_arguments)]
-pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
+pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V, Dd>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     lists: &[ChunkNeighbours],
@@ -771,7 +842,9 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
     K: Kernel,
     B: BoundaryModel,
     V: ViscosityOperator,
+    Dd: DensityDiffusion,
 {
+    let wide = f.simd.allows_wide();
     assert!(
         !V::NEEDS_STRAIN,
         "the fused pass cannot compute strain rates"
@@ -789,13 +862,19 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V>(
                 let i = c * CHUNK + k;
                 (*drho_i, *dv_i, *du_i) = if i < f.n_fluid {
                     let (a, heat, d) =
-                        pass_b_particle::<T, D, K, B, V, true>(f, phys, i, list.split(k));
+                        pass_b_particle::<T, D, K, B, V, Dd, true>(wide, f, phys, i, list.split(k));
                     chunk.add_fluid(f, i, &a, &heat.walls);
                     (d, a, heat.du)
                 } else {
                     // Pass A reads of `V` only whether it needs the strain rate, so
                     // every such operator shares the `Inviscid` copy (same bits).
-                    let (d, _) = pass_a_particle::<T, D, K, B, Inviscid>(f, phys, i, list.split(k));
+                    let (d, _) = pass_a_particle::<T, D, K, B, Inviscid, Dd>(
+                        wide,
+                        f,
+                        phys,
+                        i,
+                        list.split(k),
+                    );
                     chunk.bounds.add_boundary(f, i);
                     (d, Vector::zeros(), T::zero())
                 };
@@ -920,465 +999,298 @@ impl<T: Real> WallPower<T> {
     }
 }
 
-/// The energy side of one fluid particle's pass-B sum.
+/// The energy side of one fluid particle's pass-B sum: its heating rate and what
+/// its wall pairs give the walls ([`WallPower`]).
 #[derive(Clone, Copy, Debug, Default)]
 struct Heating<T> {
     du: T,
     walls: WallPower<T>,
 }
 
-impl<T: Real> Heating<T> {
-    /// Books one pair. `a_diss` is the acceleration of i by j's pressure, artificial
-    /// viscosity and viscous forces, `a_wall` the wall force (Lennard-Jones), `v_ij`
-    /// the true relative velocity (not the extrapolated one the viscous terms see)
-    /// and `v_j` the velocity of j. Each pair heats each of its particles by half of
-    /// the work its forces take from the relative motion, `−a_diss · v_ij m_i`; for a
-    /// wall pair, the wall's half and the work at the wall's velocity go to
-    /// [`WallPower`].
-    #[inline(always)]
-    fn add<const D: usize>(
-        &mut self,
-        a_diss: &Vector<T, D>,
-        a_wall: &Vector<T, D>,
-        v_ij: &Vector<T, D>,
-        v_j: &Vector<T, D>,
-        boundary_j: bool,
-    ) {
-        let half_work = a_diss.dot(v_ij) * T::lit(0.5);
-        self.du -= half_work;
-        if boundary_j {
-            self.walls.moving += (a_diss + a_wall).dot(v_j);
-            self.walls.exchange += half_work;
-            self.walls.lennard_jones -= a_wall.dot(v_ij);
-        }
-    }
-}
-
-/// Pairs per batch of the fluid–fluid lane paths of passes A and B.
-const LANES: usize = 4;
-
-/// The neighbours `j` of one lane batch of [`StrainLanes`] or [`FluidLanes`],
-/// added one at a time or [`LANES`] at once.
-struct LaneIndices {
-    len: usize,
-    j: [usize; LANES],
-}
-
-impl LaneIndices {
-    fn new() -> Self {
-        Self {
-            len: 0,
-            j: [0; LANES],
-        }
-    }
-
-    /// Adds neighbour `j`; true when the batch is full.
-    #[inline(always)]
-    fn push(&mut self, j: usize) -> bool {
-        self.j[self.len] = j;
-        self.len += 1;
-        self.len == LANES
-    }
-
-    /// Fills the batch with the [`LANES`] neighbours of `run`.
-    #[inline(always)]
-    fn fill(&mut self, run: &[u32]) {
-        self.j = std::array::from_fn(|l| run[l] as usize);
-        self.len = LANES;
-    }
-
-    /// The batch's indices, unused lanes set to `i` (a coincident pair, which adds
-    /// exact zeros), and the batch emptied.
-    #[inline(always)]
-    fn take(&mut self, i: usize) -> [usize; LANES] {
-        for l in self.len..LANES {
-            self.j[l] = i;
-        }
-        self.len = 0;
-        self.j
-    }
-}
-
-/// Fluid neighbours of particle `i` of one smoothing length `h_ij` (`i`'s own, or
-/// that of [`OtherSmoothing`]), batched [`LANES`] at a time: each batch's data is
-/// loaded into per-lane values and the pair terms (square root and divisions
-/// included) run as vector instructions. Unused lanes hold `i` itself, a coincident
-/// pair, which adds exact zeros.
-struct FluidLanes<T, const D: usize> {
-    batch: LaneIndices,
-    // Per-lane sums: density rate, acceleration, heating.
-    drho: [T; LANES],
-    acc: [[T; LANES]; D],
-    du: [T; LANES],
-}
-
-/// What every pair of particle `i` shares in [`FluidLanes`].
+/// Pass B's sums for one particle: density rate (fused pass only), acceleration
+/// and heating rate, per lane or for the per-pair path.
 #[derive(Clone, Copy)]
-struct LaneConstants<T, const D: usize> {
-    i: usize,
-    stress: Tensor<T, D>,
-    mu: T,
-    x: Vector<T, D>,
-    v: Vector<T, D>,
-    smoothing: LaneSmoothing<T>,
-    rho: T,
-    c: T,
-    pressure_term: T,
-    alpha: T,
-    beta: T,
+struct ForceSums<S, const D: usize> {
+    drho: S,
+    acc: [S; D],
+    du: S,
 }
 
-/// The constants of a lane batch that depend on its pairs' `h_ij`: `h_ij` itself,
-/// the [`coincidence_radius`] and the softening `ε² h_ij²` of Π_ij.
-#[derive(Clone, Copy)]
-struct LaneSmoothing<T> {
-    h: T,
-    coincident: T,
-    softening: T,
-}
-
-impl<T: Real> LaneSmoothing<T> {
-    fn new(h_ij: T, epsilon2: T) -> Self {
+impl<S: Copy, const D: usize> ForceSums<S, D> {
+    fn new<T: Real>() -> Self
+    where
+        S: Lane<T>,
+    {
+        let zero = S::splat(T::zero());
         Self {
-            h: h_ij,
-            coincident: coincidence_radius(h_ij),
-            softening: epsilon2 * h_ij * h_ij,
-        }
-    }
-}
-
-impl<T: Real, const D: usize> FluidLanes<T, D> {
-    fn new() -> Self {
-        let zero = [T::zero(); LANES];
-        Self {
-            batch: LaneIndices::new(),
             drho: zero,
             acc: [zero; D],
             du: zero,
         }
     }
+}
 
-    /// Adds the batch's pair terms to the lane sums and empties it; with `tensor`
-    /// (a constant where it is inlined), the viscous stress term of
-    /// [`crate::viscosity::DeviatoricStress`] too.
+/// One pair's (or batch's) terms of pass B: the pressure and artificial-viscosity
+/// force and the viscous acceleration with their heating.
+struct ForcePair<S, const D: usize> {
+    force: PressureForce<S, D>,
+    viscous: [S; D],
+    viscous_heating: S,
+}
+
+/// Pass B for one fluid particle `i`: [`ForceSums`] and, from its wall pairs,
+/// [`WallPower`], over its pairs as [`for_each_pair`] hands them over. With
+/// `CONTINUITY` (the fused pass), the density rate of the same pairs too.
+struct PassB<'a, T: Real, const D: usize, K, B, V, Dd, const CONTINUITY: bool> {
+    phys: &'a Physics<T, D>,
+    i: usize,
+    x_i: Vector<T, D>,
+    v_i: Vector<T, D>,
+    h_i: T,
+    own: PressureOf<T>,
+    stress_i: Tensor<T, D>,
+    epsilon2: T,
+    kernels: PairKernels<T, D, K>,
+    wall_distance: WallDistance<T>,
+    // The lane sums of i's own h and of the other h, and those of the per-pair path.
+    lanes: [ForceSums<Lanes<T>, D>; 2],
+    sums: ForceSums<T, D>,
+    walls: WallPower<T>,
+    models: PhantomData<(B, V, Dd)>,
+}
+
+impl<T, const D: usize, K, B, V, Dd, const CONTINUITY: bool>
+    PassB<'_, T, D, K, B, V, Dd, CONTINUITY>
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+    Dd: DensityDiffusion,
+{
+    /// Whether `V` adds a viscous term (a constant).
+    const VISCOUS: bool = V::NEEDS_STRAIN || V::NEEDS_VELOCITY;
+
+    /// The terms of the pairs `(i, j)` with `v_visc` the relative velocity the
+    /// viscous term sees.
     #[inline(always)]
-    fn flush<K: Kernel>(
+    fn terms<S: Lane<T>>(
+        &self,
+        f: &Fields<'_, T, D>,
+        j: S::Index,
+        geo: &PairGeometry<S, D>,
+        smoothing: &PairSmoothing<T>,
+        v_visc: &[S; D],
+    ) -> ForcePair<S, D> {
+        let m_j = S::load(f.m, j);
+        let rho_j = S::load(f.rho, j);
+        let (c_j, pressure_term_j) = (S::load(f.c, j), S::load(f.pressure_term, j));
+        let force = pressure_force(&self.own, smoothing, geo, m_j, rho_j, c_j, pressure_term_j);
+        let zero = S::splat(T::zero());
+        if !Self::VISCOUS {
+            return ForcePair {
+                force,
+                viscous: [zero; D],
+                viscous_heating: zero,
+            };
+        }
+        let stress_j: [[S; D]; D] = if V::NEEDS_STRAIN {
+            build([zero; D], |a| {
+                build(zero, |b| S::gather(j, |j| f.stress[j][(a, b)]))
+            })
+        } else {
+            [[zero; D]; D]
+        };
+        let pair = ViscousPair {
+            x_ij: &geo.x_ij,
+            g: geo.g,
+            r2: geo.r2,
+            h_ij: S::splat(smoothing.h),
+            v_ij: v_visc,
+            rho_i: S::splat(self.own.rho),
+            rho_j,
+            m_j,
+            stress_i: &self.stress_i,
+            stress_j: &stress_j,
+        };
+        let viscous = V::acceleration(&pair, self.phys.mu);
+        ForcePair {
+            force,
+            viscous,
+            viscous_heating: viscous_heating(&viscous, &geo.v_ij),
+        }
+    }
+
+    /// Adds the terms of one pair (or batch) to `sums`.
+    #[inline(always)]
+    fn add<S: Lane<T>>(
+        sums: &mut ForceSums<S, D>,
+        geo: &PairGeometry<S, D>,
+        m_j: S,
+        pair: &ForcePair<S, D>,
+    ) {
+        if CONTINUITY {
+            sums.drho += continuity(m_j, geo);
+        }
+        for (acc, &p) in sums.acc.iter_mut().zip(&pair.force.pressure) {
+            *acc -= p;
+        }
+        sums.du += pair.force.heating;
+        if Self::VISCOUS {
+            for (acc, &a) in sums.acc.iter_mut().zip(&pair.viscous) {
+                *acc += a;
+            }
+            sums.du -= pair.viscous_heating;
+        }
+    }
+}
+
+impl<T, const D: usize, K, B, V, Dd, const CONTINUITY: bool> PairSink<T, D, K>
+    for PassB<'_, T, D, K, B, V, Dd, CONTINUITY>
+where
+    T: Real,
+    K: Kernel,
+    B: BoundaryModel,
+    V: ViscosityOperator,
+    Dd: DensityDiffusion,
+{
+    #[inline(always)]
+    fn lanes(
         &mut self,
         f: &Fields<'_, T, D>,
+        j: [usize; LANES],
         kernel: &KernelAt<T, D, K>,
-        k: &LaneConstants<T, D>,
-        tensor: bool,
+        smoothing: &PairSmoothing<T>,
+        own: bool,
     ) {
-        let half = T::lit(0.5);
-        let j = self.batch.take(k.i);
-        let geo = lane_geometry(f, kernel, &k.x, &k.v, &j, k.smoothing.coincident);
-        let (x_ij, v_ij) = (&geo.x_ij, &geo.v_ij);
-        let rho = j.map(|j| f.rho[j]);
-        let c = j.map(|j| f.c[j]);
-        let pt = j.map(|j| f.pressure_term[j]);
-        let m = j.map(|j| f.m[j]);
-        let mut stress = [[[T::zero(); LANES]; D]; D];
-        if tensor {
-            // σ_j into lanes, then σ_i + σ_j lane-wise (as vector additions).
-            for (l, &j) in j.iter().enumerate() {
-                let s_j = &f.stress[j];
-                for a in 0..D {
-                    for b in 0..D {
-                        stress[a][b][l] = s_j[(a, b)];
-                    }
-                }
-            }
-            for (a, row) in stress.iter_mut().enumerate() {
-                for (b, lanes) in row.iter_mut().enumerate() {
-                    for s in lanes {
-                        *s = k.stress[(a, b)] + *s;
-                    }
-                }
-            }
-        }
-        for l in 0..LANES {
-            let (r2, vr, g) = (geo.r2[l], geo.vr[l], geo.g[l]);
-            let v_grad = vr * g;
-            self.drho[l] += m[l] * v_grad;
-            // Π_ij as in `pass_b_particle`.
-            let hv = k.smoothing.h * vr.min(T::zero());
-            let softened = r2 + k.smoothing.softening;
-            let c_mean = (k.c + c[l]) * half;
-            let rho_mean = (k.rho + rho[l]) * half;
-            let pi =
-                hv * (k.beta * hv - k.alpha * c_mean * softened) / (softened * softened * rho_mean);
-            let s = m[l] * (k.pressure_term + pt[l] + pi);
-            for (acc, x) in self.acc.iter_mut().zip(x_ij) {
-                acc[l] -= x[l] * (g * s);
-            }
-            // Half the work of the pair force on the relative motion heats i.
-            self.du[l] += s * v_grad * half;
-            if tensor {
-                // (σ_i/ρ_i² + σ_j/ρ_j²) ∇_i W m_j µ.
-                let scale = m[l] * k.mu;
-                let mut work = T::zero();
-                for a in 0..D {
-                    let mut row = T::zero();
-                    for b in 0..D {
-                        row += stress[a][b][l] * (x_ij[b][l] * g);
-                    }
-                    let a_visc = row * scale;
-                    self.acc[a][l] += a_visc;
-                    work += a_visc * v_ij[a][l];
-                }
-                self.du[l] -= work * half;
-            }
+        let geo = geometry(f, &self.x_i, &self.v_i, j, kernel, smoothing.coincident);
+        let pair = self.terms(f, j, &geo, smoothing, &geo.v_ij);
+        let sums = &mut self.lanes[usize::from(!own)];
+        Self::add(sums, &geo, Lane::load(f.m, j), &pair);
+        if CONTINUITY && Dd::ACTIVE {
+            sums.drho += diffusion::<T, _, D, Dd>(f, self.phys, self.i, j, &geo, smoothing.h);
         }
     }
 
-    /// The lane sums, added in a fixed order.
     #[inline(always)]
-    fn totals(&self) -> (T, Vector<T, D>, T) {
-        let sum = |v: &[T; LANES]| v.iter().fold(T::zero(), |a, &b| a + b);
-        (
-            sum(&self.drho),
-            Vector::from_fn(|a, _| sum(&self.acc[a])),
-            sum(&self.du),
-        )
+    fn single(&mut self, f: &Fields<'_, T, D>, j: usize) {
+        let (x_i, v_i) = (self.x_i, self.v_i);
+        let Some((geo, smoothing)) =
+            single_pair(f, &x_i, &v_i, self.h_i, &mut self.kernels, j, self.epsilon2)
+        else {
+            return;
+        };
+        let boundary_j = j >= f.n_fluid;
+        let params = &self.phys.walls;
+        let v_visc = if V::NEEDS_VELOCITY && boundary_j {
+            let d_a = if B::NEEDS_WALL_DISTANCE {
+                self.wall_distance.of(f, &x_i, j)
+            } else {
+                T::zero()
+            };
+            B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], params).into()
+        } else {
+            geo.v_ij
+        };
+        let pair = self.terms(f, j, &geo, &smoothing, &v_visc);
+        Self::add(&mut self.sums, &geo, f.m[j], &pair);
+        if CONTINUITY && Dd::ACTIVE && !boundary_j {
+            self.sums.drho += diffusion::<T, T, D, Dd>(f, self.phys, self.i, j, &geo, smoothing.h);
+        }
+        if boundary_j {
+            // The wall force, and what the pair gives the wall (see `WallPower`):
+            // `a_diss` is the acceleration by the pressure, artificial-viscosity and
+            // viscous forces.
+            let x_ij = Vector::from(geo.x_ij);
+            let a_wall = B::wall_acceleration(&x_ij, geo.r, params);
+            for (acc, &a) in self.sums.acc.iter_mut().zip(a_wall.iter()) {
+                *acc += a;
+            }
+            let a_diss = Vector::from(pair.viscous) - Vector::from(pair.force.pressure);
+            let v_ij = Vector::from(geo.v_ij);
+            self.walls.moving += (a_diss + a_wall).dot(&f.v[j]);
+            self.walls.exchange += pair.viscous_heating - pair.force.heating;
+            self.walls.lennard_jones -= a_wall.dot(&v_ij);
+        }
     }
 }
 
-#[inline(never)]
-fn pass_b_particle<T, const D: usize, K, B, V, const CONTINUITY: bool>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (Vector<T, D>, Heating<T>, T)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    if f.simd.allows_wide() {
-        pass_b_wide::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
-    } else {
-        pass_b_baseline::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
-    }
+simd_copies! {
+    /// Pass B for fluid particle `i` ([`pass_b_body`]), one call per particle.
+    fn pass_b_particle[T, const D: usize, K, B, V, Dd, const CONTINUITY: bool](
+        f: &Fields<'_, T, D>,
+        phys: &Physics<T, D>,
+        i: usize,
+        neighbours: (&[u32], usize),
+    ) -> (Vector<T, D>, Heating<T>, T)
+    where [T: Real, K: Kernel, B: BoundaryModel, V: ViscosityOperator, Dd: DensityDiffusion]
+    { pass_b_body::<T, D, K, B, V, Dd, CONTINUITY> }
 }
 
-/// [`pass_b_body`] compiled for AVX2 and FMA, run where the CPU has them. On a CPU
-/// without them the dispatcher's default copy runs [`pass_b_baseline`], so the
-/// baseline code is compiled once, not once here and once there.
-#[multiversion(targets("x86_64+avx2+fma"))]
-fn pass_b_wide<T, const D: usize, K, B, V, const CONTINUITY: bool>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (Vector<T, D>, Heating<T>, T)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    match_target! {
-        "x86_64+avx2+fma" => pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours),
-        _ => pass_b_baseline::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours),
-    }
-}
-
-/// [`pass_b_body`] for the target's baseline instruction set.
-#[inline(never)]
-fn pass_b_baseline<T, const D: usize, K, B, V, const CONTINUITY: bool>(
-    f: &Fields<'_, T, D>,
-    phys: &Physics<T, D>,
-    i: usize,
-    neighbours: (&[u32], usize),
-) -> (Vector<T, D>, Heating<T>, T)
-where
-    T: Real,
-    K: Kernel,
-    B: BoundaryModel,
-    V: ViscosityOperator,
-{
-    pass_b_body::<T, D, K, B, V, CONTINUITY>(f, phys, i, neighbours)
-}
-
+/// Pass B for fluid particle `i`: the pressure and artificial-viscosity term, the
+/// viscous term of `V` and the heating of every pair, the wall force and the wall
+/// power of its wall pairs, its fluid pairs in lanes; the acceleration (body force
+/// included), the heating and, with `CONTINUITY`, the density rate.
 #[inline(always)]
-fn pass_b_body<T, const D: usize, K, B, V, const CONTINUITY: bool>(
+fn pass_b_body<T, const D: usize, K, B, V, Dd, const CONTINUITY: bool>(
     f: &Fields<'_, T, D>,
     phys: &Physics<T, D>,
     i: usize,
-    (neighbours, same_h): (&[u32], usize),
+    neighbours: (&[u32], usize),
 ) -> (Vector<T, D>, Heating<T>, T)
 where
     T: Real,
     K: Kernel,
     B: BoundaryModel,
     V: ViscosityOperator,
+    Dd: DensityDiffusion,
 {
     let f = &f.resliced();
-    let half = T::lit(0.5);
     let av = phys.av;
     let epsilon2 = av.epsilon * av.epsilon;
-    let x_i = f.x[i];
-    let v_i = f.v[i];
-    let h_i = f.h[i];
-    let mut kernels = PairKernels::<T, D, K>::new(h_i);
-    let rho_i = f.rho[i];
-    let c_i = f.c[i];
-    let p_i = f.pressure_term[i];
-    let zero_stress = Tensor::<T, D>::zeros();
-    let stress_i = if V::NEEDS_STRAIN {
-        &f.stress[i]
-    } else {
-        &zero_stress
-    };
-    let mut wall_distance = WallDistance::new();
-    let mut acc = Vector::<T, D>::zeros();
-    let mut heat = Heating::default();
-    // With `CONTINUITY` (the fused pass), the density rate of the same pairs, summed
-    // as pass A sums it when both batch the same pairs; unused otherwise (the lanes
-    // still add it: one multiply-add per pair).
-    let mut drho = T::zero();
-    // Without viscous terms or with the stress tensor, fluid neighbours go through
-    // `FluidLanes`: those of i's own h in `lanes`, those of another h in `other_lanes`.
-    let batched = f.lanes && !V::NEEDS_VELOCITY;
-    let tensor = V::NEEDS_STRAIN;
-    let mut lanes = FluidLanes::<T, D>::new();
-    let mut other_lanes = FluidLanes::<T, D>::new();
-    let lane_kernel = K::at::<T, D>(h_i);
-    let mut other = OtherSmoothing::new(h_i, lane_kernel);
-    let lane_constants = LaneConstants {
+    let mut pass = PassB::<T, D, K, B, V, Dd, CONTINUITY> {
+        phys,
         i,
-        stress: *stress_i,
-        mu: phys.mu,
-        x: x_i,
-        v: v_i,
-        smoothing: LaneSmoothing::new(h_i, epsilon2),
-        rho: rho_i,
-        c: c_i,
-        pressure_term: p_i,
-        alpha: av.alpha,
-        beta: av.beta,
-    };
-    let mut other_constants = lane_constants;
-    // As in pass A: the leading neighbours of i's own h go to the lanes untested.
-    let (same, rest) = neighbours.split_at(if batched { same_h } else { 0 });
-    let mut runs = same.chunks_exact(LANES);
-    for run in &mut runs {
-        lanes.batch.fill(run);
-        lanes.flush(f, &lane_kernel, &lane_constants, tensor);
-    }
-    for &j in runs.remainder() {
-        lanes.batch.push(j as usize);
-    }
-    for &j in rest {
-        let j = j as usize;
-        if batched && j < f.n_fluid {
-            let h_j = f.h[j];
-            if h_j == h_i {
-                if lanes.batch.push(j) {
-                    lanes.flush(f, &lane_kernel, &lane_constants, tensor);
-                }
-                continue;
-            }
-            if other.differs(h_j) {
-                if other_lanes.batch.len > 0 {
-                    other_lanes.flush(f, &other.kernel, &other_constants, tensor);
-                }
-                other.switch(h_i, h_j);
-                other_constants.smoothing = LaneSmoothing::new(other.h_ij, epsilon2);
-            }
-            if other_lanes.batch.push(j) {
-                other_lanes.flush(f, &other.kernel, &other_constants, tensor);
-            }
-            continue;
-        }
-        let Some(Pair {
-            x_ij,
-            r2,
-            r,
-            h_ij,
-            grad,
-        }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j)
-        else {
-            continue;
-        };
-        let rho_j = f.rho[j];
-        let v_ij = v_i - f.v[j];
-        let m_j = f.m[j];
-        if CONTINUITY {
-            drho += m_j * v_ij.dot(&grad);
-        }
-        // Monaghan's Π_ij = (−α c̄ µ + β µ²)/ρ̄ with µ = h vr/(r² + ε²h²) for
-        // approaching pairs (vr < 0), else 0. With vr clamped to ≤ 0 and the two
-        // divisions merged it needs no branch (approaching and receding neighbours
-        // alternate unpredictably) and one division:
-        // Π = h vr (β h vr − α c̄ (r² + ε²h²)) / ((r² + ε²h²)² ρ̄).
-        let hv = h_ij * v_ij.dot(&x_ij).min(T::zero());
-        let softened = r2 + epsilon2 * h_ij * h_ij;
-        let c_mean = (c_i + f.c[j]) * half;
-        let rho_mean = (rho_i + rho_j) * half;
-        let pi_ij =
-            hv * (av.beta * hv - av.alpha * c_mean * softened) / (softened * softened * rho_mean);
-        let a_pressure = grad * (m_j * (p_i + f.pressure_term[j] + pi_ij));
-        acc -= a_pressure;
-        let mut a_diss = -a_pressure;
-        let boundary_j = j >= f.n_fluid;
-        if V::NEEDS_STRAIN || V::NEEDS_VELOCITY {
-            let v_visc = if V::NEEDS_VELOCITY && boundary_j {
-                let d_a = if B::NEEDS_WALL_DISTANCE {
-                    wall_distance.of(f, &x_i, j)
-                } else {
-                    T::zero()
-                };
-                B::viscous_relative_velocity(&v_i, &f.v[j], d_a, f.depth[j], &phys.walls)
-            } else {
-                v_ij
-            };
-            let pair = ViscousPair {
-                x_ij: &x_ij,
-                grad_w: &grad,
-                r2,
-                h_ij,
-                v_ij: v_visc,
-                rho_i,
-                rho_j,
-                m_j,
-                stress_i,
-                stress_j: if V::NEEDS_STRAIN {
-                    &f.stress[j]
-                } else {
-                    &zero_stress
-                },
-            };
-            let a_visc = V::acceleration(&pair, phys.mu);
-            acc += a_visc;
-            a_diss += a_visc;
-        }
-        let a_wall = if boundary_j {
-            let a = B::wall_acceleration(&x_ij, r, &phys.walls);
-            acc += a;
-            a
+        x_i: f.x[i],
+        v_i: f.v[i],
+        h_i: f.h[i],
+        own: PressureOf {
+            rho: f.rho[i],
+            c: f.c[i],
+            pressure_term: f.pressure_term[i],
+            alpha: av.alpha,
+            beta: av.beta,
+        },
+        stress_i: if V::NEEDS_STRAIN {
+            f.stress[i]
         } else {
-            Vector::zeros()
-        };
-        heat.add(&a_diss, &a_wall, &v_ij, &f.v[j], boundary_j);
-    }
+            Tensor::zeros()
+        },
+        epsilon2,
+        kernels: PairKernels::new(f.h[i]),
+        wall_distance: WallDistance::new(),
+        lanes: [ForceSums::new(); 2],
+        sums: ForceSums::new(),
+        walls: WallPower::default(),
+        models: PhantomData,
+    };
+    let batched = f.lanes;
+    for_each_pair(f, i, neighbours, batched, epsilon2, &mut pass);
+    let mut sums = pass.sums;
     if batched {
-        if lanes.batch.len > 0 {
-            lanes.flush(f, &lane_kernel, &lane_constants, tensor);
-        }
-        if other_lanes.batch.len > 0 {
-            other_lanes.flush(f, &other.kernel, &other_constants, tensor);
-        }
-        for batch in [&lanes, &other_lanes] {
-            let (lane_drho, lane_acc, lane_du) = batch.totals();
-            drho += lane_drho;
-            acc += lane_acc;
-            heat.du += lane_du;
+        for lanes in &pass.lanes {
+            sums.drho += lanes.drho.total();
+            for (acc, lane) in sums.acc.iter_mut().zip(&lanes.acc) {
+                *acc += lane.total();
+            }
+            sums.du += lanes.du.total();
         }
     }
-    (acc + phys.body_force, heat, drho)
+    let heat = Heating {
+        du: sums.du,
+        walls: pass.walls,
+    };
+    (Vector::from(sums.acc) + phys.body_force, heat, sums.drho)
 }
 
 /// Renormalised strain rates of boundary particles (Morris walls, tensor viscosity).
@@ -1434,24 +1346,27 @@ where
     B: BoundaryModel,
 {
     let x_i = f.x[i];
+    let v_i = f.v[i];
     let h_i = f.h[i];
     let mut kernels = PairKernels::<T, D, K>::new(h_i);
-    let mut grad_v = Tensor::<T, D>::zeros();
-    let mut moment = Tensor::<T, D>::zeros();
+    let zero = [[T::zero(); D]; D];
+    let (mut grad_v, mut moment) = (zero, zero);
     for &j in neighbours {
         let j = j as usize;
-        let Some(Pair { x_ij, grad, .. }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j) else {
+        let Some((geo, _)) = single_pair(f, &x_i, &v_i, h_i, &mut kernels, j, T::zero()) else {
             continue;
         };
         let volume = f.m[j] / f.rho[j];
-        let v_ji = wall_relative_velocity::<T, D, B>(f, phys, i, j);
-        grad_v += (v_ji * volume) * grad.transpose();
-        moment -= (x_ij * volume) * grad.transpose();
+        let v_ji = wall_relative_velocity::<T, D, B>(f, phys, i, j).into();
+        gradient(&mut grad_v, &v_ji, volume, &geo);
+        // The SPH gradient of the position field, `x_ji = −x_ij`.
+        gradient(&mut moment, &negated(&geo.x_ij), volume, &geo);
     }
-    let Some(inverse) = well_conditioned_inverse(&moment) else {
+    let tensor = |g: [[T; D]; D]| Tensor::<T, D>::from_fn(|a, b| g[a][b]);
+    let Some(inverse) = well_conditioned_inverse(&tensor(moment)) else {
         return Tensor::zeros();
     };
-    deviatoric(&(grad_v * inverse))
+    deviatoric(&(tensor(grad_v) * inverse))
 }
 
 /// The inverse of a moment matrix by Gauss–Jordan elimination with partial
@@ -1541,6 +1456,7 @@ fn laplacian_row<T, const D: usize, K, B>(
     B: BoundaryModel,
 {
     let x_i = f.x[i];
+    let v_i = f.v[i];
     let h_i = f.h[i];
     let mut kernels = PairKernels::<T, D, K>::new(h_i);
     let rho_i = f.rho[i];
@@ -1548,28 +1464,22 @@ fn laplacian_row<T, const D: usize, K, B>(
     let mut wall_distance = WallDistance::new();
     for (c_ij, &j) in row.iter_mut().zip(neighbours) {
         let j = j as usize;
-        let Some(Pair {
-            x_ij,
-            r2,
-            h_ij,
-            grad,
-            ..
-        }) = pair::<T, D, K>(f, &x_i, h_i, &mut kernels, j)
+        let Some((geo, smoothing)) = single_pair(f, &x_i, &v_i, h_i, &mut kernels, j, T::zero())
         else {
             *c_ij = T::zero();
             continue;
         };
         let pair = ViscousPair {
-            x_ij: &x_ij,
-            grad_w: &grad,
-            r2,
-            h_ij,
-            v_ij: Vector::zeros(),
+            x_ij: &geo.x_ij,
+            g: geo.g,
+            r2: geo.r2,
+            h_ij: smoothing.h,
+            v_ij: &[T::zero(); D],
             rho_i,
             rho_j: f.rho[j],
             m_j: f.m[j],
             stress_i: &zero_stress,
-            stress_j: &zero_stress,
+            stress_j: &[[T::zero(); D]; D],
         };
         let c = Morris1997Laplacian::coefficient(&pair, phys.mu);
         *c_ij = if j >= f.n_fluid {

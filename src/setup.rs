@@ -138,6 +138,7 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
             lj_r0: T::lit(case.spacing()),
             beta_max: T::lit(case.walls.beta_max),
         },
+        diffusion: crate::diffusion::DiffusionParams::default(),
     })
 }
 

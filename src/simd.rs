@@ -47,3 +47,63 @@ fn cpu_has_avx2_fma() -> bool {
 fn cpu_has_avx2_fma() -> bool {
     false
 }
+
+/// Writes a hot loop's two copies and the function that picks one:
+///
+/// ```text
+/// simd_copies! {
+///     /// Docs of the picking function.
+///     fn name[T: Real, const D: usize](a: A, b: B) -> R where [] { body::<T, D> }
+/// }
+/// ```
+///
+/// gives `fn name<T: Real, const D: usize>(wide: bool, a: A, b: B) -> R`, kept out
+/// of line so that profiles name it, which runs `body` (an `#[inline(always)]`
+/// function) compiled for AVX2 and FMA when `wide` is true and the CPU has both,
+/// and otherwise compiled for the target's baseline. The baseline copy is compiled
+/// once: [`multiversion`]'s dispatcher, on a CPU without AVX2, calls it too.
+macro_rules! simd_copies {
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident [$($generics:tt)*] ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?
+        where [$($bounds:tt)*]
+        { $body:ident::<$($targ:tt),*> }
+    ) => {
+        $(#[$meta])*
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name<$($generics)*>(wide: bool, $($arg: $ty),*) $(-> $ret)?
+        where
+            $($bounds)*
+        {
+            #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+            #[allow(clippy::too_many_arguments)]
+            fn wide_copy<$($generics)*>($($arg: $ty),*) $(-> $ret)?
+            where
+                $($bounds)*
+            {
+                multiversion::target::match_target! {
+                    "x86_64+avx2+fma" => $body::<$($targ),*>($($arg),*),
+                    _ => baseline_copy::<$($targ),*>($($arg),*),
+                }
+            }
+
+            #[inline(never)]
+            #[allow(clippy::too_many_arguments)]
+            fn baseline_copy<$($generics)*>($($arg: $ty),*) $(-> $ret)?
+            where
+                $($bounds)*
+            {
+                $body::<$($targ),*>($($arg),*)
+            }
+
+            if wide {
+                wide_copy::<$($targ),*>($($arg),*)
+            } else {
+                baseline_copy::<$($targ),*>($($arg),*)
+            }
+        }
+    };
+}
+
+pub(crate) use simd_copies;

@@ -2,6 +2,7 @@
 //! time step (eq. 20 plus viscous and body-force limits).
 
 use crate::boundary::{BoundaryModel, Wall, WallPass};
+use crate::diffusion::{DensityDiffusion, DensityDiffusionName, DensityDiffusionVisitor};
 use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity, SearchInput, CHUNK};
@@ -597,6 +598,9 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub physics: Physics<T, D>,
     /// Viscosity operator.
     pub viscosity: Viscosity,
+    /// Density-diffusion model ([`crate::diffusion`]); none by default, as in the
+    /// paper.
+    pub density_diffusion: DensityDiffusionName,
     /// Periodic axes.
     pub periodic: Periodicity<T, D>,
     /// Time stepping.
@@ -666,6 +670,22 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     policy: PhantomData<(K, B)>,
 }
 
+/// [`Solver::rates_with`] for viscosity operator `V` and the density-diffusion
+/// model that [`Solver::density_diffusion`] names.
+struct RatesWith<'a, T: Real, const D: usize, K, B, V>(&'a mut Solver<T, D, K, B>, PhantomData<V>);
+
+impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel, V> DensityDiffusionVisitor
+    for RatesWith<'_, T, D, K, B, V>
+where
+    V: crate::viscosity::ViscosityOperator,
+{
+    type Output = ();
+
+    fn visit<Dd: DensityDiffusion>(self) {
+        self.0.rates_with::<V, Dd>();
+    }
+}
+
 /// The paper's choice: cubic spline kernel, Morris walls.
 pub type PaperSolver<T, const D: usize> =
     Solver<T, D, crate::kernel::CubicSpline, crate::boundary::Morris1997>;
@@ -689,6 +709,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             walls,
             physics,
             viscosity,
+            density_diffusion: DensityDiffusionName::default(),
             periodic: Periodicity::default(),
             stepping,
             container: None,
@@ -1052,7 +1073,14 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
     }
 
+    /// The rates for viscosity operator `V` and the density-diffusion model of
+    /// [`Self::density_diffusion`].
     fn rates<V: crate::viscosity::ViscosityOperator>(&mut self) {
+        self.density_diffusion
+            .visit(RatesWith::<T, D, K, B, V>(self, PhantomData));
+    }
+
+    fn rates_with<V: crate::viscosity::ViscosityOperator, Dd: DensityDiffusion>(&mut self) {
         // Each pass's outputs are moved out of the store (only the vector headers
         // move) while the pass reads the rest through `fields()`. Pass A computes the
         // strain rates and reads none, so it may see them moved out.
@@ -1068,7 +1096,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             });
         }
         if !V::NEEDS_STRAIN {
-            self.momentum_rates::<V>();
+            self.momentum_rates::<V, Dd>();
             return;
         }
         let mut drho = std::mem::take(&mut self.particles.drho);
@@ -1076,7 +1104,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let mut stress = std::mem::take(&mut self.stress);
         let lists = &self.neighbours.chunks;
         self.par.install(|| {
-            physics::continuity_and_strain::<T, D, K, B, V>(
+            physics::continuity_and_strain::<T, D, K, B, V, Dd>(
                 &self.fields(),
                 &self.physics,
                 lists,
@@ -1100,14 +1128,14 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.drho = drho;
         self.particles.strain = strain;
         self.stress = stress;
-        self.momentum_rates::<V>();
+        self.momentum_rates::<V, Dd>();
     }
 
     /// Pass B ([`physics::momentum_and_heating`]) after pass A for an operator that
     /// needs the strain rate; for one that does not, passes A and B in one sweep
     /// ([`physics::continuity_momentum_and_heating`]). The choice is `V`'s, at compile
     /// time, so each operator compiles one of the two.
-    fn momentum_rates<V: crate::viscosity::ViscosityOperator>(&mut self) {
+    fn momentum_rates<V: crate::viscosity::ViscosityOperator, Dd: DensityDiffusion>(&mut self) {
         let with_continuity = !V::NEEDS_STRAIN;
         let mut drho = if with_continuity {
             std::mem::take(&mut self.particles.drho)
@@ -1125,7 +1153,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             // constant is dropped at monomorphisation, so each operator compiles only
             // the pass it runs.
             if !V::NEEDS_STRAIN {
-                physics::continuity_momentum_and_heating::<T, D, K, B, V>(
+                physics::continuity_momentum_and_heating::<T, D, K, B, V, Dd>(
                     &f,
                     &self.physics,
                     lists,

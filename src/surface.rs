@@ -59,9 +59,9 @@
 
 use crate::boundary::Wall;
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
+use crate::simd::simd_copies;
 use crate::simd::Simd;
 use crate::{Real, Vector};
-use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Number of directions sampling the sphere in 3-D (covering radius 10.3°).
@@ -218,23 +218,18 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             .with_max_len(1)
             .for_each(|(c, ((flags, list), scratch))| {
                 let chunk = (c, flags, list, scratch);
-                if wide {
-                    flag_chunk_wide(input, chunk, directions);
-                } else {
-                    flag_chunk_any(input, chunk, directions);
-                }
+                flag_chunk_copies(wide, input, chunk, directions);
             });
     }
 }
 
-/// [`flag_chunk_any`] compiled for AVX2 and FMA, run where the CPU has them.
-#[multiversion(targets("x86_64+avx2+fma"))]
-fn flag_chunk_wide<T: Real, const D: usize>(
-    input: &SurfaceInput<'_, T, D>,
-    chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
-    directions: &[Vector<T, D>],
-) {
-    flag_chunk_any(input, chunk, directions);
+simd_copies! {
+    /// [`flag_chunk_any`] for one chunk, in its AVX2 copy where `wide` allows it.
+    fn flag_chunk_copies[T: Real, const D: usize](
+        input: &SurfaceInput<'_, T, D>,
+        chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+        directions: &[Vector<T, D>],
+    ) where [] { flag_chunk_any::<T, D> }
 }
 
 /// [`flag_chunk`] with the separation for the input's periodic axes.

@@ -8,34 +8,37 @@
 //!   (Morris, Fox & Zhu 1997), which needs no strain-rate pass.
 //! - [`Inviscid`]: no physical viscosity (artificial viscosity still applies).
 
-use crate::{Real, Tensor, Vector};
+use crate::lanes::{build, dot, Lane};
+use crate::{Real, Tensor};
 
-/// What a viscosity operator sees of one (i, j) pair.
-pub struct ViscousPair<'a, T: Real, const D: usize> {
+/// What a viscosity operator sees of one pair (`S = T`) or of a batch of pairs
+/// (`S` = [`crate::lanes::Lanes<T>`]); see [`crate::lanes`].
+pub struct ViscousPair<'a, T: Real, S, const D: usize> {
     /// `x_i − x_j`.
-    pub x_ij: &'a Vector<T, D>,
-    /// `∇_i W_ij`.
-    pub grad_w: &'a Vector<T, D>,
+    pub x_ij: &'a [S; D],
+    /// `g` of `∇_i W_ij = x_ij g` ([`crate::terms::PairGeometry`]).
+    pub g: S,
     /// `r² = |x_ij|²`.
-    pub r2: T,
+    pub r2: S,
     /// Pair smoothing length.
-    pub h_ij: T,
+    pub h_ij: S,
     /// `v_i − v_j` as the viscous terms see it (extrapolated across walls).
-    pub v_ij: Vector<T, D>,
-    /// Densities of i and j.
-    pub rho_i: T,
+    pub v_ij: &'a [S; D],
+    /// Density of i.
+    pub rho_i: S,
     /// Density of j.
-    pub rho_j: T,
+    pub rho_j: S,
     /// Mass of j.
-    pub m_j: T,
+    pub m_j: S,
     /// `ε_i/ρ_i²`, the strain rate of i over its density squared (zero when the
     /// operator does not need it).
     pub stress_i: &'a Tensor<T, D>,
-    /// `ε_j/ρ_j²`.
-    pub stress_j: &'a Tensor<T, D>,
+    /// `ε_j/ρ_j²` by entry (zero when the operator does not need it).
+    pub stress_j: &'a [[S; D]; D],
 }
 
-/// A viscosity operator: the viscous acceleration one neighbour gives a fluid particle.
+/// A viscosity operator: the viscous acceleration one neighbour gives a fluid
+/// particle, written once for one pair and for a batch of pairs ([`Lane`]).
 pub trait ViscosityOperator: Copy + Default + Send + Sync + 'static {
     /// The name a case file uses.
     const NAME: &'static str;
@@ -44,7 +47,10 @@ pub trait ViscosityOperator: Copy + Default + Send + Sync + 'static {
     /// Whether the operator reads the pair velocity `v_ij`.
     const NEEDS_VELOCITY: bool;
     /// Acceleration on i from j for dynamic viscosity `mu`.
-    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D>;
+    fn acceleration<T: Real, S: Lane<T>, const D: usize>(
+        pair: &ViscousPair<'_, T, S, D>,
+        mu: T,
+    ) -> [S; D];
 }
 
 /// The paper's viscous stress tensor form (deviatoric strain rate).
@@ -56,9 +62,21 @@ impl ViscosityOperator for DeviatoricStress {
     const NEEDS_STRAIN: bool = true;
     const NEEDS_VELOCITY: bool = false;
 
+    /// `m_j µ (σ_i/ρ_i² + σ_j/ρ_j²) · ∇_i W_ij`.
     #[inline(always)]
-    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
-        (pair.stress_i + pair.stress_j) * pair.grad_w * (pair.m_j * mu)
+    fn acceleration<T: Real, S: Lane<T>, const D: usize>(
+        pair: &ViscousPair<'_, T, S, D>,
+        mu: T,
+    ) -> [S; D] {
+        let scale = pair.m_j * S::splat(mu);
+        build(scale, |a| {
+            let mut row = S::splat(T::zero());
+            for b in 0..D {
+                let stress = S::splat(pair.stress_i[(a, b)]) + pair.stress_j[a][b];
+                row += stress * (pair.x_ij[b] * pair.g);
+            }
+            row * scale
+        })
     }
 }
 
@@ -72,8 +90,12 @@ impl ViscosityOperator for Morris1997Laplacian {
     const NEEDS_VELOCITY: bool = true;
 
     #[inline(always)]
-    fn acceleration<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> Vector<T, D> {
-        pair.v_ij * Self::coefficient(pair, mu)
+    fn acceleration<T: Real, S: Lane<T>, const D: usize>(
+        pair: &ViscousPair<'_, T, S, D>,
+        mu: T,
+    ) -> [S; D] {
+        let c = Self::coefficient(pair, mu);
+        build(c, |a| pair.v_ij[a] * c)
     }
 }
 
@@ -83,9 +105,13 @@ impl Morris1997Laplacian {
     /// never positive for a kernel that decreases with r, which makes the implicit
     /// step's matrix diagonally dominant (see [`crate::implicit`]).
     #[inline(always)]
-    pub fn coefficient<T: Real, const D: usize>(pair: &ViscousPair<'_, T, D>, mu: T) -> T {
-        let eta2 = T::lit(0.01) * pair.h_ij * pair.h_ij;
-        pair.m_j * (mu + mu) * pair.x_ij.dot(pair.grad_w)
+    pub fn coefficient<T: Real, S: Lane<T>, const D: usize>(
+        pair: &ViscousPair<'_, T, S, D>,
+        mu: T,
+    ) -> S {
+        let eta2 = S::splat(T::lit(0.01)) * pair.h_ij * pair.h_ij;
+        let grad_w: [S; D] = build(pair.g, |a| pair.x_ij[a] * pair.g);
+        pair.m_j * S::splat(mu + mu) * dot(pair.x_ij, &grad_w)
             / (pair.rho_i * pair.rho_j * (pair.r2 + eta2))
     }
 }
@@ -100,11 +126,11 @@ impl ViscosityOperator for Inviscid {
     const NEEDS_VELOCITY: bool = false;
 
     #[inline(always)]
-    fn acceleration<T: Real, const D: usize>(
-        _pair: &ViscousPair<'_, T, D>,
+    fn acceleration<T: Real, S: Lane<T>, const D: usize>(
+        _pair: &ViscousPair<'_, T, S, D>,
         _mu: T,
-    ) -> Vector<T, D> {
-        Vector::zeros()
+    ) -> [S; D] {
+        [S::splat(T::zero()); D]
     }
 }
 

@@ -2,9 +2,9 @@
 //! build's gather of every pair within reach.
 
 use super::{split_in_place, ChunkNeighbours, GridError, Periodicity, SearchInput, CHUNK};
+use crate::simd::simd_copies;
 use crate::simd::Simd;
 use crate::{Real, Vector};
-use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// How the cells tile space, axis by axis.
@@ -271,11 +271,7 @@ impl<T: Real, const D: usize> Grid<T, D> {
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, out)| {
-                if wide {
-                    build_chunk_wide(grid, c, out, input, skin);
-                } else {
-                    build_chunk(grid, c, out, input, skin);
-                }
+                build_chunk_copies(wide, grid, c, out, input, skin);
             });
         Ok(())
     }
@@ -577,16 +573,15 @@ fn keep_near<T: Real, const D: usize>(
     out.truncate(base + kept);
 }
 
-/// [`build_chunk`] compiled for AVX2 and FMA, run where the CPU has them.
-#[multiversion(targets("x86_64+avx2+fma"))]
-fn build_chunk_wide<T: Real, const D: usize>(
-    grid: &Grid<T, D>,
-    c: usize,
-    out: &mut ChunkNeighbours,
-    input: SearchInput<'_, T, D>,
-    skin: T,
-) {
-    build_chunk(grid, c, out, input, skin);
+simd_copies! {
+    /// [`build_chunk`] for chunk `c`, in its AVX2 copy where `wide` allows it.
+    fn build_chunk_copies[T: Real, const D: usize](
+        grid: &Grid<T, D>,
+        c: usize,
+        out: &mut ChunkNeighbours,
+        input: SearchInput<'_, T, D>,
+        skin: T,
+    ) where [] { build_chunk::<T, D> }
 }
 
 /// The lists of chunk `c` from the grid, into `out`: every pair of `input` within

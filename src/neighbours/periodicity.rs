@@ -32,18 +32,30 @@ impl<T: Real, const D: usize> Periodicity<T, D> {
     /// periodic axis, `d` less or plus one period when it is more than half a period.
     #[inline(always)]
     pub fn minimum_image(&self, mut d: Vector<T, D>) -> Vector<T, D> {
-        for (k, axis) in self.axes.iter().enumerate() {
-            if let Some((lo, hi)) = axis {
-                let period = *hi - *lo;
-                let half = period * T::lit(0.5);
-                if d[k] > half {
-                    d[k] -= period;
-                } else if d[k] < -half {
-                    d[k] += period;
-                }
-            }
+        for k in 0..D {
+            d[k] = self.image_on(k, d[k]);
         }
         d
+    }
+
+    /// The minimum image of the difference `d` of two positions along axis `k`:
+    /// [`Self::minimum_image`] one component at a time.
+    #[inline(always)]
+    pub fn image_on(&self, k: usize, d: T) -> T {
+        match self.axes[k] {
+            Some((lo, hi)) => {
+                let period = hi - lo;
+                let half = period * T::lit(0.5);
+                if d > half {
+                    d - period
+                } else if d < -half {
+                    d + period
+                } else {
+                    d
+                }
+            }
+            None => d,
+        }
     }
 
     /// Wraps a position into the periodic intervals.

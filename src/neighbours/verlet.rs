@@ -7,9 +7,9 @@ use super::{
     merge_ranges, smoothing_length_range, split_in_place, ChunkNeighbours, Periodicity,
     SearchInput, CHUNK,
 };
+use crate::simd::simd_copies;
 use crate::simd::Simd;
 use crate::{Real, Vector};
-use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// The candidates within `reach + skin` at the latest build, and the positions and
@@ -142,25 +142,20 @@ impl<T: Real, const D: usize> Verlet<T, D> {
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, (out, cand))| {
-                if wide {
-                    keep_chunk_wide(c, out, cand, input, uniform);
-                } else {
-                    keep_chunk(c, out, cand, input, uniform);
-                }
+                keep_chunk_copies(wide, c, out, cand, input, uniform);
             });
     }
 }
 
-/// [`keep_chunk`] compiled for AVX2 and FMA, run where the CPU has them.
-#[multiversion(targets("x86_64+avx2+fma"))]
-fn keep_chunk_wide<T: Real, const D: usize>(
-    c: usize,
-    out: &mut ChunkNeighbours,
-    cand: &ChunkNeighbours,
-    input: SearchInput<'_, T, D>,
-    uniform: bool,
-) {
-    keep_chunk(c, out, cand, input, uniform);
+simd_copies! {
+    /// [`keep_chunk`] for chunk `c`, in its AVX2 copy where `wide` allows it.
+    fn keep_chunk_copies[T: Real, const D: usize](
+        c: usize,
+        out: &mut ChunkNeighbours,
+        cand: &ChunkNeighbours,
+        input: SearchInput<'_, T, D>,
+        uniform: bool,
+    ) where [] { keep_chunk::<T, D> }
 }
 
 /// [`keep_candidates`] with the separation for `input.periodic`: the minimum image

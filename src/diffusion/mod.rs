@@ -1,0 +1,82 @@
+//! Density diffusion: the slot for a diffusive term in the continuity equation.
+//!
+//! A model adds `D_i = Σ_j d_ij` to `dρ_i/dt` (SPEC eq. 12), where `d_ij` is what it
+//! computes for one pair of fluid particles from [`DiffusionPair`]; δ-SPH models
+//! (Molteni & Colagrossi 2009, Antuono et al. 2010, Fourtakas et al. 2019) are of
+//! this form, `d_ij = δ h c ψ_ij · ∇_i W_ij V_j` with their own `ψ_ij`. The term is
+//! written once for one pair and for a batch of pairs ([`Lane`]), like the other
+//! pair terms ([`crate::terms`]), and it is evaluated wherever the passes evaluate
+//! the continuity term: in pass A and in the fused pass for fluid particles and
+//! their fluid neighbours. Wall particles' density rates are left as they are.
+//!
+//! A model is a zero-sized type in a file of its own here and one line in the
+//! registry below; the solver picks it by [`crate::solver::Solver::density_diffusion`]
+//! once per evaluation of the rates. [`NoDiffusion`], the paper's choice, is the
+//! only one so far: with it the passes compile as they would without the slot.
+
+crate::registry::models! {
+    /// Density-diffusion model, by its name ([`DensityDiffusion::NAME`]).
+    pub enum DensityDiffusionName: DensityDiffusion, DensityDiffusionVisitor {
+        none::NoDiffusion as None,
+    }
+}
+
+use crate::lanes::Lane;
+use crate::terms::PairGeometry;
+use crate::Real;
+
+impl Default for DensityDiffusionName {
+    /// [`NoDiffusion`], the paper's choice.
+    fn default() -> Self {
+        Self::None
+    }
+}
+
+/// What a density-diffusion model sees of one pair of fluid particles (`S = T`) or
+/// of a batch of such pairs (`S` = [`crate::lanes::Lanes<T>`]).
+pub struct DiffusionPair<'a, S, const D: usize> {
+    /// The pairs' geometry: `x_ij`, `r²` and `g` of `∇_i W_ij = x_ij g`.
+    pub geo: &'a PairGeometry<S, D>,
+    /// `h_ij` \[m\].
+    pub h_ij: S,
+    /// `ρ_i` \[kg/m³\].
+    pub rho_i: S,
+    /// `ρ_j` \[kg/m³\].
+    pub rho_j: S,
+    /// `V_j = m_j/ρ_j` \[m³\].
+    pub volume_j: S,
+    /// `c_i` \[m/s\].
+    pub c_i: S,
+    /// `c_j` \[m/s\].
+    pub c_j: S,
+}
+
+/// The parameters of the density-diffusion models.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DiffusionParams<T> {
+    /// The δ of δ-SPH (0.1 in Molteni & Colagrossi 2009 and Antuono et al. 2010);
+    /// [`NoDiffusion`] does not read it.
+    pub delta: T,
+}
+
+impl<T: Real> Default for DiffusionParams<T> {
+    /// δ = 0.1.
+    fn default() -> Self {
+        Self { delta: T::lit(0.1) }
+    }
+}
+
+/// A density-diffusion model; a zero-sized compile-time choice.
+pub trait DensityDiffusion: Copy + Default + Send + Sync + std::fmt::Debug + 'static {
+    /// The model's name.
+    const NAME: &'static str;
+    /// Whether the model adds anything; `false` drops the term from the passes at
+    /// compile time.
+    const ACTIVE: bool;
+
+    /// `d_ij`, the pair's part of `D_i` \[kg/(m³ s)\].
+    fn rate<T: Real, S: Lane<T>, const D: usize>(
+        pair: &DiffusionPair<'_, S, D>,
+        params: &DiffusionParams<T>,
+    ) -> S;
+}

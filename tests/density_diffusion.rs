@@ -1,0 +1,157 @@
+//! The density-diffusion slot ([`sphlab::diffusion`]) with a model written outside
+//! the crate: the δ-SPH term of Molteni & Colagrossi (2009), "A simple procedure to
+//! improve the pressure evaluation in hydrodynamic context using the SPH", *Computer
+//! Physics Communications* 180(6), 861–872:
+//! `D_i = δ h c Σ_j ψ_ij · ∇_i W_ij V_j` with `ψ_ij = 2 (ρ_j − ρ_i) x_ji / r²`, which
+//! with `∇_i W_ij = x_ij g` is `d_ij = −2 δ h c (ρ_j − ρ_i) g V_j` (here `c` is the
+//! pair's mean sound speed).
+//!
+//! In a periodic box with a sinusoidal density perturbation, pass A with the model
+//! must give, next to the rates without it (what [`NoDiffusion`] gives):
+//! - the same term from the lane path and the per-pair path (to round-off);
+//! - no change of `Σ_i V_i ρ_i` (the pair terms `V_i d_ij` are antisymmetric for
+//!   equal smoothing lengths, so `Σ_i V_i D_i` vanishes to round-off);
+//! - a term that smooths the perturbation (`Σ_i V_i (ρ_i − ρ̄) D_i < 0`).
+
+use sphlab::boundary::Morris1997;
+use sphlab::diffusion::{DensityDiffusion, DiffusionPair, DiffusionParams, NoDiffusion};
+use sphlab::kernel::CubicSpline;
+use sphlab::lanes::Lane;
+use sphlab::physics::{self, Fields, Physics};
+use sphlab::scene::PeriodicBox;
+use sphlab::solver::{Parallelism, Solver, TimeStepping};
+use sphlab::viscosity::{Inviscid, Viscosity};
+use sphlab::{Real, Tensor};
+use std::f64::consts::PI;
+
+/// Molteni & Colagrossi (2009), written as a user would, outside the crate.
+#[derive(Clone, Copy, Debug, Default)]
+struct Molteni2009;
+
+impl DensityDiffusion for Molteni2009 {
+    const NAME: &'static str = "molteni2009";
+    const ACTIVE: bool = true;
+
+    fn rate<T: Real, S: Lane<T>, const D: usize>(
+        pair: &DiffusionPair<'_, S, D>,
+        params: &DiffusionParams<T>,
+    ) -> S {
+        let half = S::splat(T::lit(0.5));
+        let c = (pair.c_i + pair.c_j) * half;
+        S::splat(T::lit(-2.0) * params.delta)
+            * pair.h_ij
+            * c
+            * (pair.rho_j - pair.rho_i)
+            * pair.geo.g
+            * pair.volume_j
+    }
+}
+
+/// A periodic box of `n^D` particles at rest with `ρ = ρ0 (1 + 0.01 sin(2π x/L))`,
+/// its rates evaluated once (so the per-particle terms the passes read are set).
+fn perturbed_box<const D: usize>(n: usize) -> Solver<f64, D, CubicSpline, Morris1997> {
+    let layout = PeriodicBox {
+        sites: n,
+        dx: 0.01,
+        smoothing_ratio: 1.3,
+        density: 1000.0,
+        jitter: 0.0,
+    };
+    let k = 2.0 * PI / layout.period();
+    let particles = layout.particles::<f64, D>(|_| [0.0; D]);
+    let stepping = TimeStepping {
+        cfl: 0.25,
+        fixed: None,
+    };
+    let par = Parallelism::new(1).expect("one worker thread starts");
+    let mut solver = Solver::new(
+        particles,
+        Vec::new(),
+        Physics::unbounded(1000.0, 10.0, 0.0),
+        Viscosity::None,
+        stepping,
+        par,
+    );
+    solver.periodic = layout.periodicity();
+    for i in 0..solver.particles.n_fluid {
+        let x = solver.particles.x[i][0];
+        solver.particles.rho[i] = 1000.0 * (1.0 + 0.01 * (k * x).sin());
+    }
+    solver.evaluate_rates().expect("rates");
+    solver
+}
+
+/// Pass A's density rates with model `Dd`, in lanes or per pair.
+fn density_rates<const D: usize, Dd: DensityDiffusion>(
+    s: &Solver<f64, D, CubicSpline, Morris1997>,
+    lanes: bool,
+) -> Vec<f64> {
+    let n = s.particles.len();
+    let (mut drho, mut strain, mut stress) = (
+        vec![0.0; n],
+        vec![Tensor::zeros(); n],
+        vec![Tensor::zeros(); n],
+    );
+    let f = Fields {
+        lanes,
+        ..s.fields()
+    };
+    physics::continuity_and_strain::<f64, D, CubicSpline, Morris1997, Inviscid, Dd>(
+        &f,
+        &s.physics,
+        &s.neighbours.chunks,
+        &mut drho,
+        &mut strain,
+        &mut stress,
+    );
+    drho
+}
+
+fn check<const D: usize>(n: usize) {
+    let s = perturbed_box::<D>(n);
+    let p = &s.particles;
+    let volume: Vec<f64> = (0..p.n_fluid).map(|i| p.m[i] / p.rho[i]).collect();
+    let plain = density_rates::<D, NoDiffusion>(&s, true);
+    let term = |lanes| -> Vec<f64> {
+        let with = density_rates::<D, Molteni2009>(&s, lanes);
+        (0..p.n_fluid).map(|i| with[i] - plain[i]).collect()
+    };
+    let (batched, per_pair) = (term(true), term(false));
+    let scale = per_pair.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    assert!(
+        scale > 0.0,
+        "the model added nothing: the slot is not wired"
+    );
+    let lane_error = (0..p.n_fluid)
+        .map(|i| (batched[i] - per_pair[i]).abs())
+        .fold(0.0, f64::max)
+        / scale;
+    let mean_rho = p.rho[..p.n_fluid].iter().sum::<f64>() / p.n_fluid as f64;
+    let (mut moved, mut magnitude, mut smoothing) = (0.0, 0.0, 0.0);
+    for i in 0..p.n_fluid {
+        moved += volume[i] * batched[i];
+        magnitude += (volume[i] * batched[i]).abs();
+        smoothing += volume[i] * (p.rho[i] - mean_rho) * batched[i];
+    }
+    println!(
+        "{D}-D: largest |D_i| {scale:.3e} kg/(m³ s); lanes vs per pair {lane_error:.1e}; \
+         Σ V D / Σ |V D| = {:.1e}; Σ V (ρ − ρ̄) D = {smoothing:.3e}",
+        moved / magnitude
+    );
+    assert!(
+        lane_error <= 1e-12,
+        "lanes and per pair differ by {lane_error:e}"
+    );
+    assert!(
+        (moved / magnitude).abs() <= 1e-12,
+        "Σ V ρ changes: Σ V D / Σ |V D| = {:e}",
+        moved / magnitude
+    );
+    assert!(smoothing < 0.0, "the term does not smooth: {smoothing:e}");
+}
+
+#[test]
+fn a_model_from_outside_the_crate_diffuses_density_in_lanes_and_per_pair() {
+    check::<2>(20);
+    check::<3>(10);
+}
