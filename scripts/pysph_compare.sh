@@ -58,7 +58,7 @@ export OMP_NUM_THREADS=$threads
 echo "== sphlab wet-bed dam break, fine preset, 1 m tank, $threads threads, to t = $end s"
 cargo build --release --quiet --bin sphlab
 target_dir=$(cargo metadata --format-version 1 --no-deps | "$python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')
-common=(--quiet --threads "$threads" --set resolution.preset=fine --set geometry.tank_length=1.0
+common=(--quiet --force --threads "$threads" --set resolution.preset=fine --set geometry.tank_length=1.0
   --set time.end="$end" --set output.vtk=false --set output.png=false --set output.surface=false)
 # The shipped physics: tensor viscosity and the free-surface treatment, which PySPH's
 # WCSPH scheme does not do.

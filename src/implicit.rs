@@ -35,8 +35,9 @@
 //! ordinary kick then gives `v^{n+1/2}` again (to round-off), and the predictor
 //! `v^{n+1} = v^{n+1/2} + Δt/2 v̇^n` uses the same full acceleration.
 
+use crate::energy::WallPower;
 use crate::neighbours::{ChunkNeighbours, CHUNK};
-use crate::physics::{ChunkSums, WallPower};
+use crate::physics::ChunkSums;
 use crate::{Real, Vector};
 use faer::dyn_stack::MemStack;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -148,7 +149,7 @@ impl<T: Real, const D: usize> ImplicitViscosity<T, D> {
 /// `(L u)_i` for fluid particle `i` and the energy side of its viscous pairs:
 /// `(acceleration, du/dt, power at the walls' velocity, the walls' half of the
 /// heating)`, booked as pass B books every pair force (see
-/// [`crate::solver::EnergyBudget`]): each pair heats each of its particles by half
+/// [`crate::energy::EnergyBudget`]): each pair heats each of its particles by half
 /// of the work its force takes from the relative motion `v_ij`.
 ///
 /// The force is evaluated at `u` (`u_j = fluid[j]` for a fluid neighbour, the wall's

@@ -67,6 +67,7 @@
 pub mod boundary;
 pub mod case;
 pub mod diffusion;
+pub mod energy;
 pub mod eos;
 pub mod implicit;
 pub mod kernel;

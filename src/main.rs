@@ -6,13 +6,30 @@ use sphlab::case::{parse_set, Case, CaseError};
 use sphlab::run::{run_case, RunError, RunOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::Arc;
 
 /// Weakly-compressible SPH for free-surface flows.
+///
+/// With no command, runs the paper's wet-bed dam break (cases/dam_break_wet_bed.toml,
+/// 0.6 s of simulated time) into ./output.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version, about)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Replace an earlier run's output in the output folder (removes only the files
+    /// its manifest.txt lists) instead of refusing.
+    #[arg(long, global = true)]
+    force: bool,
+    /// The most memory a run may need, e.g. `64G` (its estimate is checked before
+    /// anything is allocated); default: what the machine has available.
+    #[arg(long, global = true, value_name = "SIZE", value_parser = parse_size)]
+    max_memory: Option<f64>,
+}
+
+fn parse_size(text: &str) -> Result<f64, String> {
+    sphlab::run::resources::parse_bytes(text)
 }
 
 #[derive(Subcommand, Debug)]
@@ -38,12 +55,38 @@ enum Command {
     DefaultCase,
 }
 
+/// Ctrl-C (SIGINT) or SIGTERM: the run stops after the step in progress and writes
+/// its state and summary; a second Ctrl-C ends the process at once.
+fn interrupt_flag() -> Option<Arc<AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicUsize::new(0));
+    let pressed = Arc::new(AtomicBool::new(false));
+    let registered = signal_hook::flag::register_conditional_shutdown(SIGINT, 130, pressed.clone())
+        .and_then(|_| signal_hook::flag::register(SIGINT, pressed))
+        .and_then(|_| signal_hook::flag::register_usize(SIGINT, flag.clone(), SIGINT as usize))
+        .and_then(|_| signal_hook::flag::register_usize(SIGTERM, flag.clone(), SIGTERM as usize));
+    match registered {
+        Ok(_) => Some(flag),
+        Err(e) => {
+            eprintln!(
+                "sphlab: warning: cannot catch Ctrl-C ({e}); an interrupted run writes nothing"
+            );
+            None
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let interrupt = interrupt_flag();
     let result = match cli.command {
         None => {
             eprintln!("sphlab: no case given, running the paper's wet-bed dam break (cases/dam_break_wet_bed.toml) into output/");
-            launch(Ok(Case::default_dam_break()), RunOptions::new("output"))
+            let mut opts = RunOptions::new("output");
+            opts.force = cli.force;
+            opts.max_memory = cli.max_memory;
+            opts.interrupt = interrupt;
+            launch(Ok(Case::default_dam_break()), opts)
         }
         Some(Command::DefaultCase) => {
             print!("{}", sphlab::case::DAM_BREAK_WET_BED);
@@ -61,6 +104,9 @@ fn main() -> ExitCode {
             let mut opts = RunOptions::new(out);
             opts.threads = threads;
             opts.progress = !quiet;
+            opts.force = cli.force;
+            opts.max_memory = cli.max_memory;
+            opts.interrupt = interrupt;
             launch(parsed, opts)
         }
     };
@@ -76,7 +122,7 @@ fn main() -> ExitCode {
 fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunError> {
     let case = case?;
     eprintln!(
-        "sphlab: case `{}`: {}-D, {}, {} kernel, {} walls, {} viscosity, {} Tait stiffness, dx = {:.5} m, to t = {} s -> {}",
+        "sphlab: case `{}`: {}-D, {}, {} kernel, {} walls, {} viscosity, {} Tait stiffness, dx = {} m, to t = {} s -> {}",
         case.name,
         case.dimension,
         case.precision.as_str(),
@@ -84,7 +130,7 @@ fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunErro
         case.boundary.as_str(),
         case.viscosity.as_str(),
         case.stiffness_form(),
-        case.spacing(),
+        short(case.spacing()),
         case.time.end,
         opts.out_dir.display()
     );
@@ -103,4 +149,13 @@ fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunErro
         opts.out_dir.display()
     );
     Ok(())
+}
+
+/// `x` with four significant digits, in exponent form when small or large.
+fn short(x: f64) -> String {
+    if (1e-3..1e4).contains(&x.abs()) {
+        format!("{x:.5}")
+    } else {
+        format!("{x:.3e}")
+    }
 }

@@ -18,6 +18,7 @@
 
 use crate::boundary::{BoundaryModel, Wall, WallParams};
 use crate::diffusion::{DensityDiffusion, DiffusionPair, DiffusionParams, NoDiffusion};
+use crate::energy::{WallPair, WallPower};
 use crate::eos::Tait;
 use crate::kernel::{Kernel, KernelAt};
 use crate::lanes::{build, Lane, Lanes, LANES};
@@ -972,33 +973,6 @@ impl<T: Real> ChunkSums<T> {
     }
 }
 
-/// What the walls give one fluid particle, per unit mass \[W/kg\], split the way the
-/// energy budget books it (see [`crate::solver::EnergyBudget`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct WallPower<T> {
-    /// `Σ_B a_iB · v_B`: the power of every wall-particle force (Lennard-Jones
-    /// included) at the wall's own velocity; nonzero only at moving walls (the gate).
-    pub moving: T,
-    /// `Σ_B ½ a_iB · v_iB` over the pressure, artificial-viscosity and viscous forces:
-    /// the wall particle's half of the pair's heating, which the wall keeps. Booked as
-    /// work on the fluid so that the fluid's budget closes.
-    pub exchange: T,
-    /// `Σ_B −a_iB^LJ · v_iB`: the rate of change of the Lennard-Jones potential.
-    pub lennard_jones: T,
-}
-
-impl<T: Real> WallPower<T> {
-    /// Adds the power of a particle of mass `m` to the rates `rate` \[W\] (moving,
-    /// exchange, Lennard-Jones), in f64.
-    #[inline(always)]
-    pub fn book(&self, m: T, rate: &mut [f64; 3]) {
-        let m = m.to_f64();
-        rate[0] += m * self.moving.to_f64();
-        rate[1] += m * self.exchange.to_f64();
-        rate[2] += m * self.lennard_jones.to_f64();
-    }
-}
-
 /// The energy side of one fluid particle's pass-B sum: its heating rate and what
 /// its wall pairs give the walls ([`WallPower`]).
 #[derive(Clone, Copy, Debug, Default)]
@@ -1206,11 +1180,15 @@ where
             for (acc, &a) in self.sums.acc.iter_mut().zip(a_wall.iter()) {
                 *acc += a;
             }
-            let a_diss = Vector::from(pair.viscous) - Vector::from(pair.force.pressure);
-            let v_ij = Vector::from(geo.v_ij);
-            self.walls.moving += (a_diss + a_wall).dot(&f.v[j]);
-            self.walls.exchange += pair.viscous_heating - pair.force.heating;
-            self.walls.lennard_jones -= a_wall.dot(&v_ij);
+            self.walls.add_pair(&WallPair {
+                pressure: pair.force.pressure.into(),
+                viscous: pair.viscous.into(),
+                wall_force: a_wall,
+                pressure_heating: pair.force.heating,
+                viscous_heating: pair.viscous_heating,
+                v_ib: geo.v_ij.into(),
+                v_wall: f.v[j],
+            });
         }
     }
 }

@@ -31,12 +31,13 @@
 
 use crate::boundary::{BoundaryModel, BoundaryVisitor};
 use crate::case::{Case, CaseError, Precision};
+use crate::energy::EnergyBudget;
 use crate::kernel::{Kernel, KernelVisitor};
 use crate::output::ParticleFrame;
 use crate::profile::{Profile, Region, Source, GRID_PER_SPACING};
 use crate::run::RunError;
 use crate::setup::build_solver;
-use crate::solver::{EnergyBudget, PhaseTimes, Solver, StepError, StepLimit};
+use crate::solver::{PhaseTimes, Solver, StepError, StepLimit, MIN_STEP_FRACTION};
 use crate::{Real, Vector};
 use std::marker::PhantomData;
 
@@ -230,9 +231,20 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Simulation for Typed<
     fn advance(&mut self, target: f64, pause_after: f64, max_steps: u64) -> Result<(), StepError> {
         self.solver.in_pool(|s| {
             let mut taken = 0;
+            let end = self.case.time.end;
             while s.time < target - 1e-12 && taken < max_steps {
                 s.step(target)?;
                 taken += 1;
+                let (dt, limit) = s.last_dt;
+                // A step shortened to land on the target may be short by design.
+                if dt < MIN_STEP_FRACTION * end && s.time < target - 1e-12 {
+                    return Err(StepError::StepTooSmall {
+                        time: s.time,
+                        dt,
+                        limit: limit.name(),
+                        end,
+                    });
+                }
                 if s.time >= pause_after - 1e-12 {
                     break;
                 }

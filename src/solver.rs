@@ -3,6 +3,7 @@
 
 use crate::boundary::{BoundaryModel, Wall, WallPass};
 use crate::diffusion::{DensityDiffusion, DensityDiffusionName, DensityDiffusionVisitor};
+use crate::energy::{EnergyAccounts, EnergyBudget};
 use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
 use crate::kernel::Kernel;
 use crate::neighbours::{GridError, Neighbours, Periodicity, SearchInput, CHUNK};
@@ -95,6 +96,23 @@ pub enum StepError {
         /// The cause.
         source: GridError,
     },
+    /// The time step became too small for the run ever to reach its end.
+    #[error(
+        "stopped at t = {time:.6} s: the time step {dt:e} s, set by the {limit} limit, is \
+         below {MIN_STEP_FRACTION:e} of the run's length {end} s (over 1e9 steps to go); \
+         a value of the case is far from physical (gravity, viscosity, stiffness, \
+         artificial viscosity, density or resolution)"
+    )]
+    StepTooSmall {
+        /// Simulated time \[s\].
+        time: f64,
+        /// The step \[s\].
+        dt: f64,
+        /// What set it.
+        limit: &'static str,
+        /// The run's end time \[s\].
+        end: f64,
+    },
     /// The implicit viscosity solve failed.
     #[error("at t = {time:.6} s: {source}")]
     ImplicitViscosity {
@@ -143,6 +161,11 @@ pub struct PhaseSeconds {
     pub output: f64,
 }
 
+/// The smallest Δt a run may take, as a fraction of its end time: a run with a
+/// smaller step would need more than 10⁹ steps, and is stopped with
+/// [`StepError::StepTooSmall`].
+pub const MIN_STEP_FRACTION: f64 = 1e-9;
+
 /// Which limit set the latest Δt.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum StepLimit {
@@ -157,70 +180,16 @@ pub enum StepLimit {
     Fixed,
 }
 
-/// The energy budget of the fluid at one time level \[J\] (per metre in 2-D).
-///
-/// The fluid's energy `kinetic + potential + thermal + lennard_jones` changes only by
-/// the work done on it by the walls, so [`EnergyBudget::total`], that energy minus
-/// `wall_work`, is conserved up to time-stepping and round-off error:
-/// - every pair's pressure, artificial-viscosity and viscous forces heat each of its
-///   two particles by half of the work they take from the pair's relative motion
-///   (`−½ m_i a_ij · v_ij`, evaluated with the predicted velocities at `t^n` that the
-///   forces themselves use), so fluid–fluid pairs only move energy between kinetic
-///   and thermal;
-/// - for a fluid–wall pair the fluid particle keeps its half; the wall particle's
-///   half, and the work of the wall forces at the wall's own velocity (the lifted
-///   gate), are `wall_work`; the Lennard-Jones force of Monaghan walls is
-///   conservative and stores its work in `lennard_jones` instead of heat;
-/// - thermal energy, Lennard-Jones potential and wall work are integrated with the
-///   same predictor–corrector as the density; positions that an elastic reflection
-///   or a periodic wrap moves are booked too (reflection as wall work, a wrap along
-///   the body force as a shift of the potential datum).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct EnergyBudget {
-    /// `Σ m |v|²/2` over fluid particles \[J\].
-    pub kinetic: f64,
-    /// `−Σ m F·x` (`Σ m g y` under gravity) over fluid particles, unwrapped across
-    /// periodic axes \[J\].
-    pub potential: f64,
-    /// `Σ m u` over fluid particles \[J\].
-    pub thermal: f64,
-    /// Lennard-Jones potential of the fluid in the wall force of Monaghan walls,
-    /// relative to t = 0 \[J\]; 0 for other boundary models.
-    pub lennard_jones: f64,
-    /// Work done on the fluid by the walls since t = 0 \[J\]: `moving_wall_work` plus
-    /// the wall particles' share of the pair heating (and elastic reflections).
-    pub wall_work: f64,
-    /// The part of `wall_work` done at the walls' own velocity (the gate) \[J\].
-    pub moving_wall_work: f64,
-}
-
-impl EnergyBudget {
-    /// The conserved quantity: the fluid's energy minus the work walls did on it \[J\].
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.potential + self.thermal + self.lennard_jones - self.wall_work
-    }
-
-    /// `100 (total − initial total) / |initial total|` \[%\].
-    pub fn deviation_percent(&self, initial: &Self) -> f64 {
-        let e0 = initial.total();
-        if e0 == 0.0 {
-            return 0.0;
+impl StepLimit {
+    /// The limit's name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Courant => "acoustic (Courant, eq. 20)",
+            Self::Viscous => "viscous (0.125 h^2/nu)",
+            Self::Force => "body-force (0.25 sqrt(h/|a|))",
+            Self::Fixed => "fixed (time.dt)",
         }
-        100.0 * (self.total() - e0) / e0.abs()
     }
-}
-
-/// Global energy accounts integrated by the predictor–corrector, in f64 whatever `T`
-/// is: `[moving-wall work, wall exchange, Lennard-Jones]`.
-#[derive(Clone, Copy, Debug, Default)]
-struct EnergyAccounts {
-    rate: [f64; 3],
-    half: [f64; 3],
-    now: [f64; 3],
-    /// Work of elastic reflections (Reflective walls) \[J\].
-    reflection: f64,
-    /// `Σ m F·(wrap shifts)`: the potential datum moved by periodic wraps \[J\].
-    potential_offset: f64,
 }
 
 /// Puts a free-surface particle into the equation of state's zero-pressure state,
@@ -575,16 +544,6 @@ impl<T: Real, const D: usize> Settle<T, D> {
         }
         divergence(self.eos.rho0, rho, v, x).map(|fault| (i, fault))
     }
-}
-
-/// The rates of the global energy accounts: the chunks' sums of the wall power
-/// ([`ChunkSums::wall_rate`]), added in chunk order, so the same on any number of
-/// threads.
-fn wall_rates<T: Real>(sums: &[ChunkSums<T>]) -> [f64; 3] {
-    sums.iter().fold([0.0; 3], |a, s| {
-        let b = s.wall_rate;
-        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-    })
 }
 
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
@@ -1025,7 +984,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par.install(|| {
             implicit.add_viscous_terms(&neighbours.chunks, n_fluid, m, v, dv, du, sums);
         });
-        self.accounts.rate = wall_rates(&self.chunk_sums);
+        self.accounts.set_rates(&self.chunk_sums);
         Ok(())
     }
 
@@ -1173,7 +1132,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
                 );
             }
         });
-        self.accounts.rate = wall_rates(&sums);
+        self.accounts.set_rates(&sums);
         self.chunk_sums = sums;
         if with_continuity {
             self.particles.drho = drho;
@@ -1300,11 +1259,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         for wall in &mut self.walls {
             wall.advance(dt);
         }
-        let a = &mut self.accounts;
-        for k in 0..3 {
-            a.half[k] += a.rate[k] * kick.to_f64();
-            a.now[k] = a.half[k] + a.rate[k] * predict.to_f64();
-        }
+        self.accounts.advance(kick.to_f64(), predict.to_f64());
         let rules = WallRules {
             continuity: B::WALL_CONTINUITY,
             reflect: B::REFLECTS,
@@ -1325,12 +1280,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
         .run(&self.par, &mut self.particles, &mut self.events);
         if track {
-            let a = &mut self.accounts;
-            for (e, m) in self.events.iter().zip(&self.particles.m).take(n_fluid) {
-                let m = m.to_f64();
-                a.reflection += m * e[0].to_f64();
-                a.potential_offset += m * e[1].to_f64();
-            }
+            self.accounts
+                .book_events(&self.events, &self.particles.m, n_fluid);
         }
         fault
     }
@@ -1350,15 +1301,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let thermal = (0..p.n_fluid)
             .map(|i| p.m[i].to_f64() * p.u[i].to_f64())
             .sum();
-        let a = &self.accounts;
-        EnergyBudget {
-            kinetic,
-            potential: potential + a.potential_offset,
-            thermal,
-            lennard_jones: a.now[2],
-            wall_work: a.now[0] + a.now[1] + a.reflection,
-            moving_wall_work: a.now[0],
-        }
+        self.accounts.budget(kinetic, potential, thermal)
     }
 
     /// Total mass of the fluid \[kg\] (per metre in 2-D), summed in the order of the

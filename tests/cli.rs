@@ -496,3 +496,19 @@ fn every_shipped_case_runs_to_its_end() {
         );
     }
 }
+
+#[test]
+fn an_empty_case_file_is_refused() {
+    rejects("empty-file", "", &[], "sets no key");
+    rejects("comments-only", "# nothing here\n\n", &[], "sets no key");
+}
+
+#[test]
+fn a_sound_speed_beside_depth_stiffness_is_refused() {
+    rejects(
+        "sound-speed-and-depth",
+        "[eos]\nstiffness = \"depth\"\n",
+        &["--set", "eos.sound_speed=30"],
+        "eos.stiffness",
+    );
+}

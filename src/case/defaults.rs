@@ -93,7 +93,12 @@ impl Case {
             },
             eos: Eos {
                 gamma: 7.0,
-                stiffness: Stiffness::Depth,
+                // A given sound speed makes the stiffness constant.
+                stiffness: if shear {
+                    Stiffness::Constant
+                } else {
+                    Stiffness::Depth
+                },
                 stiffness_factor: 200.0,
                 sound_speed: shear.then_some(SHEAR_SOUND_SPEED),
             },

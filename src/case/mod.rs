@@ -609,8 +609,9 @@ pub struct Eos {
     /// `f` in `B = f ρ0 g H / γ`, i.e. `c0² = f g H`.
     pub stiffness_factor: f64,
     /// An explicit sound speed c0, m/s: when given, the stiffness is constant,
-    /// `B = ρ0 c0² / γ`, whatever `stiffness` and `stiffness_factor` say. Needed
-    /// where no gravity sets a depth scale (films, channels).
+    /// `B = ρ0 c0² / γ` (`stiffness_factor` is unused, and `stiffness = "depth"`
+    /// beside it is an error). Needed where no gravity sets a depth scale (films,
+    /// channels).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sound_speed: Option<f64>,
 }

@@ -30,9 +30,11 @@ pub(super) fn read(
 ) -> Result<Case, CaseError> {
     let places = Places::parse(text, file, overrides)?;
     let mut table: Table = text.parse().map_err(|e| places.syntax(&e))?;
+    let file_is_empty = table.is_empty();
     for (key, value) in overrides {
         set(&mut table, key, value).map_err(|e| places.locate(e))?;
     }
+    conflicts(&table).map_err(|e| places.locate(e))?;
 
     let kind = match table
         .get("geometry")
@@ -47,12 +49,47 @@ pub(super) fn read(
     check_geometry(kind, &merged).map_err(|e| places.at(e))?;
     let mut case: Case = deserialize(Value::Table(merged), &[]).map_err(|e| places.at(e))?;
 
+    if case.eos.sound_speed.is_some() {
+        // What the solver uses, so that the resolved case says it.
+        case.eos.stiffness = super::Stiffness::Constant;
+    }
     let sets = |key: &str| overrides.iter().any(|(k, _)| k.trim() == key);
     if sets("time.end") && !sets("output.snapshots") {
         case.output.snapshots.retain(|&t| t <= case.time.end);
     }
     case.validate().map_err(|e| places.locate(e))?;
+    // Last, so that a bad `--set` is named first.
+    if let (Some(path), true) = (file, file_is_empty) {
+        return Err(CaseError::invalid(
+            "case file",
+            format!(
+                "`{}` sets no key; a case file must describe its case (start from \
+                 `sphlab default-case > my_case.toml`, or copy one of cases/)",
+                path.display()
+            ),
+        ));
+    }
     Ok(case)
+}
+
+/// Keys the file (with its `--set`s) gives together although one overrides the
+/// other: `eos.sound_speed` sets a constant stiffness `B = ρ0 c0²/γ`, so it cannot
+/// stand with `eos.stiffness = "depth"`.
+fn conflicts(table: &Table) -> Result<(), CaseError> {
+    let Some(eos) = table.get("eos").and_then(Value::as_table) else {
+        return Ok(());
+    };
+    let depth = eos.get("stiffness").and_then(Value::as_str) == Some("depth");
+    if eos.contains_key("sound_speed") && depth {
+        return Err(CaseError::invalid(
+            "eos.sound_speed",
+            "sets a constant stiffness B = rho0 c0^2 / gamma, which eos.stiffness = \
+             \"depth\" contradicts; give either eos.sound_speed (with stiffness = \
+             \"constant\" or no stiffness key) or eos.stiffness = \"depth\" with \
+             eos.stiffness_factor",
+        ));
+    }
+    Ok(())
 }
 
 /// [`Case::defaults`] as a TOML table.
@@ -120,8 +157,10 @@ fn check_geometry(kind: GeometryKind, merged: &Table) -> Result<(), Located> {
 fn set(root: &mut Table, key: &str, value: &str) -> Result<(), CaseError> {
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     if parts.iter().any(|part| part.is_empty()) {
+        // An empty key cannot be named; the `--set` argument is.
+        let named = if key.trim().is_empty() { "--set" } else { key };
         return Err(CaseError::invalid(
-            key,
+            named,
             "a --set key is a dotted path of names, e.g. time.end",
         ));
     }

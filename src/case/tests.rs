@@ -35,6 +35,42 @@ fn empty_file_is_the_papers_dam_break() {
     assert_eq!(empty, shipped);
 }
 
+/// Every dotted key of `a` whose value differs in `b`, with `a`'s value.
+fn differing_keys(a: &toml::Table, b: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (key, value) in a {
+        let dotted = format!("{prefix}{key}");
+        match (value, b.get(key)) {
+            (toml::Value::Table(a), Some(toml::Value::Table(b))) => {
+                differing_keys(a, b, &format!("{dotted}."), out)
+            }
+            (a, Some(b)) if a == b => {}
+            (a, _) => out.push(format!("{dotted} ({a})")),
+        }
+    }
+}
+
+#[test]
+fn the_shipped_file_names_every_key_it_sets_away_from_the_default() {
+    let defaults = toml::Table::try_from(Case::from_toml_str("").unwrap()).unwrap();
+    let shipped = toml::Table::try_from(Case::default_dam_break()).unwrap();
+    let mut differ = Vec::new();
+    differing_keys(&defaults, &shipped, "", &mut differ);
+    // And nothing the shipped file sets that the defaults leave out.
+    let mut other_way = Vec::new();
+    differing_keys(&shipped, &defaults, "", &mut other_way);
+    let key = |k: &String| k.split(' ').next().unwrap_or_default().to_owned();
+    assert_eq!(
+        other_way.iter().map(key).collect::<Vec<_>>(),
+        differ.iter().map(key).collect::<Vec<_>>()
+    );
+    let header = DAM_BREAK_WET_BED
+        .lines()
+        .find_map(|l| l.strip_prefix("#   differ from the defaults: "))
+        .expect("the header lists the keys that differ from the defaults");
+    let listed: Vec<String> = header.split(", ").map(str::to_owned).collect();
+    assert_eq!(listed, differ, "the header's list against the defaults");
+}
+
 #[test]
 fn defaults_are_the_papers() {
     let case = Case::from_toml_str("").unwrap();

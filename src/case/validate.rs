@@ -141,6 +141,8 @@ impl Case {
             "in [0, 1] (units of the support radius; 0 = build the grid every step)",
         )?;
 
+        self.validate_scales()?;
+
         positive("output.frame_interval", self.output.frame_interval)?;
         for (i, &s) in self.output.snapshots.iter().enumerate() {
             if !(s.is_finite() && (0.0..=t.end).contains(&s)) {
@@ -156,13 +158,107 @@ impl Case {
         Ok(())
     }
 
+    /// Values each allowed alone but that the solver cannot run with: a pressure or
+    /// density scale that overflows the chosen precision's arithmetic, or a first
+    /// time step so small that the run would need over 10⁹ steps (it would stall at
+    /// t = 0). The step limits are those of the solver at rest: acoustic
+    /// `cfl h / c0`, viscous `0.125 h²/ν` (explicit viscosity), body force
+    /// `0.25 sqrt(h/|g|)`, or the fixed `time.dt`.
+    fn validate_scales(&self) -> Result<(), CaseError> {
+        let (max, precision) = match self.precision {
+            super::Precision::F32 => (f64::from(f32::MAX), "f32"),
+            super::Precision::F64 => (f64::MAX, "f64"),
+        };
+        // Room above the scale for the products the pair terms form with it.
+        let room = max * 1e-6;
+        let rho0 = self.fluid.density;
+        if rho0 * rho0 > room {
+            return Err(CaseError::invalid(
+                "fluid.density",
+                format!(
+                    "is too large for {precision} arithmetic: rho0^2 must stay below {room:.1e} \
+                     (got rho0 = {rho0:e}); rescale the problem's units"
+                ),
+            ));
+        }
+        let depth = self.reference_depth();
+        let g = self.fluid.gravity.max(self.geometry.body_force_x());
+        let (c0, c0_key) = match self.eos.sound_speed {
+            Some(c0) => (c0, "eos.sound_speed"),
+            None => (
+                (self.eos.stiffness_factor * self.fluid.gravity * depth).sqrt(),
+                "eos.stiffness_factor",
+            ),
+        };
+        let stiffness = rho0 * c0 * c0 / self.eos.gamma;
+        if stiffness.is_nan() || stiffness >= room {
+            let c0_from = if self.eos.sound_speed.is_some() {
+                ""
+            } else {
+                ", with c0^2 = eos.stiffness_factor * fluid.gravity * H"
+            };
+            return Err(CaseError::invalid(
+                c0_key,
+                format!(
+                    "gives a Tait stiffness B = rho0 c0^2 / gamma = {stiffness:.3e} Pa{c0_from}, \
+                     too large for {precision} arithmetic (must stay below {room:.1e})"
+                ),
+            ));
+        }
+        let h = self.smoothing_length();
+        let nu = self.fluid.viscosity / rho0;
+        let explicit_viscosity = self.viscosity != ViscosityName::None
+            && self.time.viscous_step == ViscousStepName::Explicit;
+        let mut limits = vec![(self.time.cfl * h / c0, c0_key, "acoustic cfl h / c0")];
+        if explicit_viscosity && nu > 0.0 {
+            limits.push((
+                0.125 * h * h / nu,
+                "fluid.viscosity",
+                "viscous 0.125 h^2 / nu",
+            ));
+        }
+        if g > 0.0 {
+            let key = if self.fluid.gravity >= self.geometry.body_force_x() {
+                "fluid.gravity"
+            } else {
+                "geometry.body_force"
+            };
+            limits.push((0.25 * (h / g).sqrt(), key, "body-force 0.25 sqrt(h / g)"));
+        }
+        if let Some(dt) = self.time.dt {
+            limits = vec![(dt, "time.dt", "fixed")];
+        }
+        let floor = crate::solver::MIN_STEP_FRACTION * self.time.end;
+        for (dt, key, limit) in limits {
+            if dt.is_nan() || dt < floor {
+                return Err(CaseError::invalid(
+                    key,
+                    format!(
+                        "sets a first time step of {dt:.3e} s ({limit} limit), below \
+                         {:e} of time.end = {} s: the run would need more than 1e9 steps",
+                        crate::solver::MIN_STEP_FRACTION,
+                        self.time.end
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn validate_geometry(&self) -> Result<(), CaseError> {
         let tank_length = self.geometry.tank_length();
         let tank_height = self.geometry.tank_height();
-        positive("geometry.tank_length", tank_length)?;
-        positive("geometry.tank_height", tank_height)?;
-        // Unused in 2-D, but a wrong width in a file meant for 3-D should not wait.
-        positive("geometry.tank_width", self.geometry.tank_width())?;
+        match &self.geometry {
+            Geometry::Film(g) => positive("geometry.side", g.side)?,
+            Geometry::Channel(g) => positive("geometry.width", g.width)?,
+            Geometry::DamBreak(_) | Geometry::Hydrostatic(_) => {
+                positive("geometry.tank_length", tank_length)?;
+                positive("geometry.tank_height", tank_height)?;
+                // Unused in 2-D, but a wrong width in a file meant for 3-D should not
+                // wait.
+                positive("geometry.tank_width", self.geometry.tank_width())?;
+            }
+        }
         match &self.geometry {
             Geometry::DamBreak(g) => {
                 let depth = g.reservoir_depth;

@@ -13,16 +13,17 @@
 #[cfg(feature = "png")]
 pub mod chart;
 mod csv;
+mod folder;
 #[cfg(feature = "png")]
 mod picture;
 #[cfg(feature = "vtk")]
 mod vtk;
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub use self::csv::CsvSeries;
+pub use self::folder::{FolderError, RunFolder, LOCK_NAME, MANIFEST_NAME};
 #[cfg(feature = "png")]
 pub use self::picture::{render_panels, render_particles, Overlay, Panel, PictureStyle};
 #[cfg(feature = "vtk")]
@@ -268,30 +269,47 @@ pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> OutputErro
     }
 }
 
-/// Writes `value` as pretty JSON to `path`, replacing the file if it exists.
+/// Writes `bytes` to `path` through a temporary file beside it and a rename, so that
+/// `path` is either its old content or all of the new, never a truncated file (a full
+/// disk, a killed run). An error names `path`.
+///
+/// # Errors
+/// [`OutputError::Io`] naming `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_beside(path);
+    let written = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_data()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    written.map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
+}
+
+/// `dir/.name.part` for `dir/name`: where [`write_atomically`] writes first.
+pub(crate) fn temp_beside(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(Default::default, |n| n.to_string_lossy());
+    path.with_file_name(format!(".{name}.part"))
+}
+
+/// Writes `value` as pretty JSON to `path`, replacing the file if it exists (atomically,
+/// see [`write_atomically`]).
 ///
 /// # Errors
 /// [`OutputError::Io`] if the file cannot be created or written, [`OutputError::Json`]
 /// if `value` cannot be serialised (e.g. a map with non-string keys).
 pub fn write_json<S: serde::Serialize>(path: &Path, value: &S) -> Result<()> {
-    let file = File::create(path).map_err(io_error(path))?;
-    let mut out = BufWriter::new(file);
-    serde_json::to_writer_pretty(&mut out, value).map_err(|source| {
-        // serde_json reports write failures as its own error; keep the io cause visible.
-        if source.is_io() {
-            OutputError::Io {
-                path: path.to_path_buf(),
-                source: source.into(),
-            }
-        } else {
-            OutputError::Json {
-                path: path.to_path_buf(),
-                source,
-            }
-        }
+    let mut text = serde_json::to_vec_pretty(value).map_err(|source| OutputError::Json {
+        path: path.to_path_buf(),
+        source,
     })?;
-    out.write_all(b"\n").map_err(io_error(path))?;
-    out.flush().map_err(io_error(path))
+    text.push(b'\n');
+    write_atomically(path, &text)
 }
 
 #[cfg(test)]

@@ -60,10 +60,20 @@ impl VtkSeries {
             defect,
         })?;
         let vtk = frame_to_vtk(frame);
-        vtk.export(&path).map_err(|source| OutputError::Vtk {
-            path: path.clone(),
-            source,
-        })?;
+        // Written beside under a `.vtu` name (vtkio picks the format by extension),
+        // then renamed: a full disk or a killed run leaves no truncated frame.
+        let part = self
+            .dir
+            .join(format!("{FRAMES_DIR}/.part_{:05}.vtu", self.entries.len()));
+        vtk.export(&part)
+            .and_then(|()| std::fs::rename(&part, &path).map_err(Into::into))
+            .map_err(|source| {
+                let _ = std::fs::remove_file(&part);
+                OutputError::Vtk {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
         self.entries.push((frame.time, relative));
         self.write_pvd()?;
         Ok(path)
@@ -72,6 +82,11 @@ impl VtkSeries {
     /// Number of frames written so far.
     pub fn frames_written(&self) -> usize {
         self.entries.len()
+    }
+
+    /// The frames written so far, relative to the series folder.
+    pub fn frame_files(&self) -> impl Iterator<Item = &str> {
+        self.entries.iter().map(|(_, f)| f.as_str())
     }
 
     /// Path of the `.pvd` collection file.
@@ -95,12 +110,8 @@ impl VtkSeries {
         }
         xml.push_str("  </Collection>\n</VTKFile>\n");
 
-        // Write beside and rename, so a run killed mid-write still leaves the previous,
-        // complete collection rather than a truncated one.
-        let path = self.pvd_path();
-        let tmp = self.dir.join(format!("{PVD_NAME}.tmp"));
-        std::fs::write(&tmp, xml).map_err(io_error(&tmp))?;
-        std::fs::rename(&tmp, &path).map_err(io_error(&path))
+        // A run killed mid-write still leaves the previous, complete collection.
+        super::write_atomically(&self.pvd_path(), xml.as_bytes())
     }
 }
 
@@ -221,7 +232,7 @@ mod tests {
             pvd.contains("timestep=\"0.04\" group=\"\" part=\"0\" file=\"frames/frame_00002.vtu\"")
         );
         assert_eq!(pvd.matches("<DataSet").count(), 3);
-        assert!(!dir.join("particles.pvd.tmp").exists());
+        assert!(!dir.join(".particles.pvd.part").exists());
         for k in 0..3 {
             assert!(dir.join(format!("frames/frame_{k:05}.vtu")).is_file());
         }

@@ -13,6 +13,7 @@
 //! [`crate::simulation::build`].
 
 mod observers;
+pub mod resources;
 
 #[cfg(feature = "progress")]
 pub use self::observers::Progress;
@@ -23,14 +24,18 @@ pub use self::observers::VtkFrames;
 pub use self::observers::{
     surface_file_name, Sampler, Schedule, SurfaceProfiles, TimeSeries, CSV_COLUMNS,
 };
+pub use self::resources::checked_threads;
 
 use crate::case::{Case, CaseError};
-use crate::output::{self, OutputError, ParticleFrame};
+use crate::energy::EnergyBudget;
+use crate::output::{self, FolderError, OutputError, ParticleFrame, RunFolder};
 use crate::simulation::{self, Diagnostics, Simulation};
-use crate::solver::{EnergyBudget, PhaseSeconds, StepError};
+use crate::solver::{PhaseSeconds, StepError};
 use serde::Serialize;
 use std::cell::OnceCell;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// How a run is carried out (as opposed to what is simulated, which is the case).
@@ -44,6 +49,15 @@ pub struct RunOptions {
     pub progress: bool,
     /// Write VTK, PNG and CSV output (the summary is always written).
     pub write_output: bool,
+    /// Replace an earlier run's output in `out_dir` (only the files its manifest
+    /// lists; see [`crate::output::RunFolder`]) instead of refusing to run.
+    pub force: bool,
+    /// The memory a run may need \[bytes\] (its estimate, before any allocation;
+    /// see [`resources::check_memory`]); `None`: what the machine has available.
+    pub max_memory: Option<f64>,
+    /// Set to a signal's number (2 for SIGINT, 15 for SIGTERM) to stop the run after
+    /// the step in progress, with its state written (see [`drive_until`]).
+    pub interrupt: Option<Arc<AtomicUsize>>,
 }
 
 impl RunOptions {
@@ -54,6 +68,9 @@ impl RunOptions {
             threads: None,
             progress: true,
             write_output: true,
+            force: false,
+            max_memory: None,
+            interrupt: None,
         }
     }
 }
@@ -80,6 +97,22 @@ pub enum RunError {
     /// Writing output failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The output folder is in use or holds an earlier run's output (exit code 2).
+    #[error(transparent)]
+    Folder(#[from] FolderError),
+    /// The run was stopped by a signal; its state at the stop is written.
+    #[error(
+        "interrupted by signal {signal} at t = {time:.6} s; the state there is written, \
+         output in {}", out_dir.display()
+    )]
+    Interrupted {
+        /// The signal's number.
+        signal: usize,
+        /// Simulated time reached \[s\].
+        time: f64,
+        /// Where the output is.
+        out_dir: PathBuf,
+    },
     /// The thread pool could not be started.
     #[error("cannot start {threads} worker threads: {message}")]
     Threads {
@@ -95,6 +128,10 @@ impl RunError {
     pub fn exit_code(&self) -> i32 {
         match self {
             Self::Case(e) => e.exit_code(),
+            Self::Folder(FolderError::Io(_)) => 1,
+            Self::Folder(_) => 2,
+            // The shell's convention for a process ended by a signal.
+            Self::Interrupted { signal, .. } => 128 + *signal as i32,
             _ => 1,
         }
     }
@@ -105,7 +142,7 @@ impl RunError {
 pub struct RunSummary {
     /// Case name.
     pub case: String,
-    /// "completed" or "diverged".
+    /// "completed", "diverged" or "interrupted".
     pub status: String,
     /// The divergence message, if any.
     pub error: Option<String>,
@@ -283,6 +320,9 @@ pub struct Outcome {
     pub observer_seconds: f64,
     /// The step that failed, if one did; the observers have seen its state.
     pub failure: Option<StepError>,
+    /// The signal that stopped the run, if one did; the observers have seen the
+    /// state at the stop.
+    pub interrupted: Option<usize>,
 }
 
 impl Outcome {
@@ -321,6 +361,32 @@ pub fn drive(
     end: f64,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Outcome, RunError> {
+    drive_until(sim, end, observers, None)
+}
+
+/// Steps between two looks at the interrupt flag of [`drive_until`].
+pub const STEPS_BETWEEN_LOOKS: u64 = 8;
+
+/// [`drive`], stopping early when `interrupt` holds a nonzero signal number: after
+/// the step in progress (at most [`STEPS_BETWEEN_LOOKS`] steps later), the
+/// observers see the state as at a failed step ([`Moment::Stopped`]: a frame is
+/// written), and the signal comes back in [`Outcome::interrupted`]. The steps taken
+/// are those of an uninterrupted run up to there.
+///
+/// # Errors
+/// The first error of an observer.
+pub fn drive_until(
+    sim: &mut dyn Simulation,
+    end: f64,
+    observers: &mut [&mut dyn Observer],
+    interrupt: Option<&AtomicUsize>,
+) -> Result<Outcome, RunError> {
+    let signal = || interrupt.map_or(0, |i| i.load(Ordering::Relaxed));
+    let chunk = if interrupt.is_some() {
+        STEPS_BETWEEN_LOOKS
+    } else {
+        u64::MAX
+    };
     let mut outcome = Outcome::default();
     show(&*sim, observers, Moment::Start, &mut outcome)?;
     while sim.time() < end - DUE_SLACK {
@@ -333,7 +399,7 @@ pub fn drive(
             }
         }
         let started = Instant::now();
-        let stepped = sim.advance(target, pause, u64::MAX);
+        let stepped = sim.advance(target, pause, chunk);
         outcome.solver_seconds += started.elapsed().as_secs_f64();
         if let Err(e) = stepped {
             show(&*sim, observers, Moment::Stopped, &mut outcome)?;
@@ -341,6 +407,12 @@ pub fn drive(
             break;
         }
         show(&*sim, observers, Moment::Due, &mut outcome)?;
+        let s = signal();
+        if s != 0 && sim.time() < end - DUE_SLACK {
+            show(&*sim, observers, Moment::Stopped, &mut outcome)?;
+            outcome.interrupted = Some(s);
+            break;
+        }
     }
     let started = Instant::now();
     let view = View::new(&*sim);
@@ -426,13 +498,18 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
     let started = Instant::now();
     let write = opts.write_output;
     check_features(case, write)?;
-    let threads = opts.threads.unwrap_or(case.threads);
+    let threads = checked_threads(case, opts.threads)?;
+    resources::check_memory(case, opts.max_memory)?;
     let mut sim = simulation::build(case, threads)?;
     let out = &opts.out_dir;
-    std::fs::create_dir_all(out).map_err(|source| OutputError::Io {
-        path: out.clone(),
-        source,
-    })?;
+    let mut fixed = vec!["summary.json"];
+    if write {
+        fixed.push("timeseries.csv");
+        if case.output.vtk {
+            fixed.push("particles.pvd");
+        }
+    }
+    let mut folder = RunFolder::open(out, opts.force, &fixed)?;
     let end = case.time.end;
     let schedule = Schedule::of(case);
     let csv = if write {
@@ -446,7 +523,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
         (write && case.output.surface).then(|| SurfaceProfiles::new(out, schedule.snapshots()));
     #[cfg(feature = "vtk")]
     let mut vtk = match write && case.output.vtk {
-        true => Some(VtkFrames::new(out, case.output.frame_interval)?),
+        true => Some(VtkFrames::new(out, case.output.frame_interval, end)?),
         false => None,
     };
     #[cfg(feature = "png")]
@@ -473,9 +550,21 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
     if let Some(p) = progress.as_mut() {
         observers.push(p);
     }
-    let outcome = drive(&mut *sim, end, &mut observers)?;
+    let interrupt = opts.interrupt.as_deref();
+    let outcome = drive_until(&mut *sim, end, &mut observers, interrupt)?;
     drop(observers);
 
+    #[cfg(feature = "vtk")]
+    if let Some(v) = vtk.as_ref() {
+        folder.record(v.frame_files())?;
+    }
+    if let Some(s) = surface.as_ref() {
+        folder.record(&s.written)?;
+    }
+    #[cfg(feature = "png")]
+    if let Some(p) = png.as_ref() {
+        folder.record(&p.pictures)?;
+    }
     #[cfg(feature = "vtk")]
     let frames = vtk.as_ref().map_or(0, VtkFrames::frames_written);
     #[cfg(not(feature = "vtk"))]
@@ -497,6 +586,13 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
         },
     );
     output::write_json(&out.join("summary.json"), &summary)?;
+    if let Some(signal) = outcome.interrupted {
+        return Err(RunError::Interrupted {
+            signal,
+            time: summary.end_time,
+            out_dir: out.clone(),
+        });
+    }
     match outcome.failure {
         Some(source) => Err(RunError::Diverged {
             source,
@@ -548,13 +644,17 @@ impl RunSummary {
         let deviation = d.energy.deviation_percent(&finished.initial_energy);
         Self {
             case: case.name.clone(),
-            status: if outcome.failure.is_some() {
-                "diverged"
-            } else {
-                "completed"
+            status: match (&outcome.failure, outcome.interrupted) {
+                (Some(_), _) => "diverged",
+                (None, Some(_)) => "interrupted",
+                (None, None) => "completed",
             }
             .into(),
-            error: outcome.failure.as_ref().map(ToString::to_string),
+            error: match (&outcome.failure, outcome.interrupted) {
+                (Some(e), _) => Some(e.to_string()),
+                (None, Some(s)) => Some(format!("interrupted by signal {s}")),
+                (None, None) => None,
+            },
             fluid_particles: facts.fluid_particles,
             boundary_particles: facts.boundary_particles,
             steps: counters.steps,

@@ -3,9 +3,9 @@
 
 use super::{Due, Moment, Observer, RunError, View};
 use crate::case::Case;
+use crate::energy::EnergyBudget;
 use crate::output::CsvSeries;
 use crate::simulation::Simulation;
-use crate::solver::EnergyBudget;
 use std::path::{Path, PathBuf};
 
 /// A run's output times: a frame every `frame_interval` (at `k · interval`), the
@@ -204,6 +204,8 @@ pub struct SurfaceProfiles {
     dir: PathBuf,
     times: Vec<f64>,
     next: usize,
+    /// The profiles written.
+    pub written: Vec<PathBuf>,
 }
 
 impl SurfaceProfiles {
@@ -213,6 +215,7 @@ impl SurfaceProfiles {
             dir: out.join("surface"),
             times: times.to_vec(),
             next: 0,
+            written: Vec::new(),
         }
     }
 }
@@ -231,6 +234,7 @@ impl Observer for SurfaceProfiles {
         self.next += 1;
         let path = self.dir.join(surface_file_name(view.time()));
         view.sim().profile().write_csv(&path)?;
+        self.written.push(path);
         Ok(())
     }
 }
@@ -285,25 +289,31 @@ impl<F: FnMut(&View<'_>) -> Result<(), RunError>> Observer for Sampler<F> {
 }
 
 /// VTK frames (`frames/frame_NNNNN.vtu` and `particles.pvd`) at the start, every
-/// frame interval and at a failed step.
+/// frame interval, at the end (also when the end is not a multiple of the interval)
+/// and at a failed step.
 #[cfg(feature = "vtk")]
 pub struct VtkFrames {
     series: crate::output::VtkSeries,
     interval: f64,
     next_frame: u64,
+    end: f64,
+    /// Simulated time of the latest frame written \[s\].
+    last: f64,
 }
 
 #[cfg(feature = "vtk")]
 impl VtkFrames {
-    /// Frames every `interval` seconds into `out`.
+    /// Frames every `interval` seconds and at `end` into `out`.
     ///
     /// # Errors
     /// [`RunError::Output`] when the folder cannot be made.
-    pub fn new(out: &Path, interval: f64) -> Result<Self, RunError> {
+    pub fn new(out: &Path, interval: f64, end: f64) -> Result<Self, RunError> {
         Ok(Self {
             series: crate::output::VtkSeries::create(out)?,
             interval,
             next_frame: 1,
+            end,
+            last: f64::NEG_INFINITY,
         })
     }
 
@@ -311,20 +321,31 @@ impl VtkFrames {
     pub fn frames_written(&self) -> usize {
         self.series.frames_written()
     }
+
+    /// The frames written so far, relative to the output folder.
+    pub fn frame_files(&self) -> Vec<String> {
+        self.series.frame_files().map(str::to_owned).collect()
+    }
 }
 
 #[cfg(feature = "vtk")]
 impl Observer for VtkFrames {
     fn due(&self) -> Due {
-        Due::At(self.next_frame as f64 * self.interval)
+        if self.last >= self.end - 1e-12 {
+            return Due::Never;
+        }
+        Due::At((self.next_frame as f64 * self.interval).min(self.end))
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
         if moment == Moment::Due {
-            self.next_frame += 1;
+            while self.next_frame as f64 * self.interval <= view.time() + 1e-12 {
+                self.next_frame += 1;
+            }
         }
         // The state at which a run stopped is written too, for a look in ParaView.
         self.series.write(view.frame())?;
+        self.last = view.time();
         Ok(())
     }
 }

@@ -4,7 +4,7 @@
 //! which gives 3 656 / 8 410 / 15 346 fluid particles at the `coarse` / `medium` /
 //! `fine` presets against the paper's 3 672 / 8 366 / 15 276) is stepped to the
 //! paper's times and the deviation of the budget's total
-//! ([`sphlab::solver::EnergyBudget::total`]: kinetic + potential + thermal +
+//! ([`sphlab::energy::EnergyBudget::total`]: kinetic + potential + thermal +
 //! Lennard-Jones − wall work) from its initial value is set beside Table 4. A Δt
 //! refinement at the coarse resolution (CFL 0.5, 0.25, 0.2, 0.177, 0.125) shows how
 //! the deviation scales with the step.
@@ -12,10 +12,10 @@
 use crate::order::{fit_order, OrderFit};
 use serde::Serialize;
 use sphlab::case::{Case, CaseError};
+use sphlab::energy::EnergyBudget;
 use sphlab::output::chart::{stacked_charts, Chart, Mark, Series};
 use sphlab::output::OutputError;
 use sphlab::run::{drive, RunError, Sampler, View};
-use sphlab::solver::EnergyBudget;
 
 /// The paper's output times \[s\] (Table 4).
 pub const TABLE_TIMES: [f64; 6] = [0.156, 0.281, 0.343, 0.406, 0.468, 0.531];

@@ -237,7 +237,7 @@ pub fn dam_break_row(
 /// times it.
 fn time_dam_break(case: &Case, threads: usize, dir: &Path) -> Result<PerfRow, RunError> {
     let mut sim = sphlab::simulation::build(case, threads)?;
-    let mut vtk = VtkFrames::new(dir, case.output.frame_interval)?;
+    let mut vtk = VtkFrames::new(dir, case.output.frame_interval, case.time.end)?;
     let outcome = drive(&mut *sim, case.time.end, &mut [&mut vtk])?.completed()?;
     let facts = sim.facts();
     let c = sim.counters();
