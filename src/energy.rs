@@ -30,7 +30,7 @@ use crate::{Real, Vector};
 ///   same predictor–corrector as the density; positions that an elastic reflection
 ///   or a periodic wrap moves are booked too (reflection as wall work, a wrap along
 ///   the body force as a shift of the potential datum).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnergyBudget {
     /// `Σ m |v|²/2` over fluid particles \[J\].
     pub kinetic: f64,
@@ -67,7 +67,7 @@ impl EnergyBudget {
 
 /// Global energy accounts integrated by the predictor–corrector, in f64 whatever `T`
 /// is: `[moving-wall work, wall exchange, Lennard-Jones]`.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct EnergyAccounts {
     rate: [f64; 3],
     half: [f64; 3],

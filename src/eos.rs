@@ -9,7 +9,7 @@
 use crate::Real;
 
 /// How the stiffness `B` of the Tait equation is chosen.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Stiffness<T> {
     /// `B` the same for every particle.
     Constant {
@@ -30,7 +30,7 @@ pub enum Stiffness<T> {
 }
 
 /// The Tait equation of state with the reference density and exponent.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Tait<T> {
     /// Reference density ρ0 \[kg/m³\].
     pub rho0: T,

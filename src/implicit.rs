@@ -50,7 +50,7 @@ use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
 /// How the physical viscosity enters the time step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum ViscousStep {
     /// With the other forces, under the viscous limit `0.125 h²/ν`.
     #[default]
@@ -71,7 +71,12 @@ pub enum SolveError {
     Analysis(String),
 }
 
-/// The buffers of the implicit step, kept from step to step.
+/// The buffers of the implicit step, kept from step to step. A checkpoint keeps
+/// the matrix and the solution; the symbolic factorisation and the numeric scratch
+/// are recomputed after a restore (the ordering depends only on the pattern, so
+/// they come out the same).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct ImplicitViscosity<T: Real, const D: usize> {
     /// Per chunk, parallel to its neighbour list: `c_ij` (wall factor folded in).
     pub(crate) coefficients: Vec<Vec<T>>,
@@ -80,13 +85,19 @@ pub struct ImplicitViscosity<T: Real, const D: usize> {
     row_idx: Vec<usize>,
     values: Vec<f64>,
     /// The pattern the current symbolic factorisation was computed for.
+    #[serde(skip)]
     analysed_col_ptr: Vec<usize>,
+    #[serde(skip)]
     analysed_row_idx: Vec<usize>,
+    #[serde(skip)]
     symbolic: Option<SymbolicCholesky<usize>>,
+    #[serde(skip)]
     factor: Vec<f64>,
+    #[serde(skip)]
     stack: Vec<MaybeUninit<u8>>,
     /// Right-hand sides, then solutions: component-major, `n_fluid × D`.
     rhs: Vec<f64>,
+    #[serde(skip)]
     column: Vec<(usize, f64)>,
     /// The solved velocities `v^{n+1/2}` of the fluid particles.
     pub(crate) velocity: Vec<Vector<T, D>>,

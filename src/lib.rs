@@ -66,6 +66,7 @@
 
 pub mod boundary;
 pub mod case;
+pub mod checkpoint;
 pub mod diffusion;
 pub mod energy;
 pub mod eos;

@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use sphlab::case::{parse_set, Case, CaseError};
-use sphlab::run::{run_case, RunError, RunOptions};
+use sphlab::run::{resume_case, run_case, RunError, RunOptions, RunSummary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
@@ -50,6 +50,30 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Stop at this simulated time [s] with a checkpoint, to go on later with
+        /// `sphlab resume` (the steps are those of the whole run).
+        #[arg(long, value_name = "T")]
+        stop_at: Option<f64>,
+    },
+    /// Carry on a stopped, interrupted or finished run from the checkpoint in its
+    /// output folder; the output is that of the run that was not stopped.
+    Resume {
+        /// The run's output folder.
+        #[arg(default_value = "output")]
+        dir: PathBuf,
+        /// A later end time, `--set time.end=T` (the one key a resumed run may
+        /// change).
+        #[arg(long = "set", value_name = "time.end=T")]
+        set: Vec<String>,
+        /// Worker threads (0 = all cores); the results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Stop again at this simulated time [s], with a checkpoint.
+        #[arg(long, value_name = "T")]
+        stop_at: Option<f64>,
     },
     /// Print the built-in dam-break case file (the default job) to stdout.
     DefaultCase,
@@ -98,6 +122,7 @@ fn main() -> ExitCode {
             set,
             threads,
             quiet,
+            stop_at,
         }) => {
             let overrides: Result<Vec<_>, CaseError> = set.iter().map(|s| parse_set(s)).collect();
             let parsed = overrides.and_then(|o| Case::from_file_with_overrides(&case, &o));
@@ -107,7 +132,34 @@ fn main() -> ExitCode {
             opts.force = cli.force;
             opts.max_memory = cli.max_memory;
             opts.interrupt = interrupt;
+            opts.stop_at = stop_at;
             launch(parsed, opts)
+        }
+        Some(Command::Resume {
+            dir,
+            set,
+            threads,
+            quiet,
+            stop_at,
+        }) => {
+            let mut opts = RunOptions::new(dir);
+            opts.threads = threads;
+            opts.progress = !quiet;
+            opts.max_memory = cli.max_memory;
+            opts.interrupt = interrupt;
+            opts.stop_at = stop_at;
+            set.iter()
+                .map(|s| parse_set(s))
+                .collect::<Result<Vec<_>, CaseError>>()
+                .map_err(RunError::from)
+                .and_then(|overrides| {
+                    eprintln!(
+                        "sphlab: resuming the run in {} from its checkpoint",
+                        opts.out_dir.display()
+                    );
+                    resume_case(&opts, &overrides)
+                })
+                .map(|s| report(&s, &opts))
         }
     };
     match result {
@@ -135,6 +187,19 @@ fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunErro
         opts.out_dir.display()
     );
     let s = run_case(&case, &opts)?;
+    report(&s, &opts);
+    Ok(())
+}
+
+/// The closing line of a run.
+fn report(s: &RunSummary, opts: &RunOptions) {
+    if s.status == "stopped" {
+        eprintln!(
+            "sphlab: stopped at t = {:.4} s as asked; carry on with `sphlab resume {}`",
+            s.end_time,
+            opts.out_dir.display()
+        );
+    }
     eprintln!(
         "sphlab: done: {} fluid + {} boundary particles, {} steps to t = {:.4} s in {:.1} s ({:.2} M particle-steps/s, {:.1} M interactions/s, {} threads), {} leaked; output in {}",
         s.fluid_particles,
@@ -148,7 +213,6 @@ fn launch(case: Result<Case, CaseError>, opts: RunOptions) -> Result<(), RunErro
         s.leaked_particles,
         opts.out_dir.display()
     );
-    Ok(())
 }
 
 /// `x` with four significant digits, in exponent form when small or large.

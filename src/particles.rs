@@ -11,7 +11,8 @@ use crate::{Real, Tensor, Vector};
 pub const FLUID: u16 = u16::MAX;
 
 /// Per-particle state. All vectors have the same length.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct Particles<T: Real, const D: usize> {
     /// Number of fluid particles; they occupy indices `0..n_fluid`.
     pub n_fluid: usize,

@@ -34,7 +34,7 @@ use rayon::prelude::*;
 use std::marker::PhantomData;
 
 /// Monaghan's artificial viscosity (eqs. 15–16).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ArtificialViscosity<T> {
     /// Linear (bulk) coefficient α; the paper uses 1.
     pub alpha: T,
@@ -45,7 +45,8 @@ pub struct ArtificialViscosity<T> {
 }
 
 /// Every physical parameter the passes read.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct Physics<T: Real, const D: usize> {
     /// Equation of state.
     pub eos: Tait<T>,
@@ -889,7 +890,7 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V, Dd>(
 /// largest signal speed `c + |v|` (boundary particles count with `|v| = 0`) and the
 /// largest fluid `|dv/dt|²`. Minima and maxima are exact, so the chunks combine to
 /// the same bits in any grouping.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepBounds<T> {
     /// Smallest fluid `h` \[m\].
     pub h_min: T,
@@ -937,7 +938,7 @@ impl<T: Real> StepBounds<T> {
 
 /// What pass B gathers for each chunk of the lists, so that neither Δt nor the energy
 /// budget needs a sweep of its own.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChunkSums<T> {
     /// The chunk's time-step bounds.
     pub bounds: StepBounds<T>,

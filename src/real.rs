@@ -16,7 +16,18 @@ mod sealed {
 
 /// A floating-point type the solver runs in: `f32` or `f64`.
 pub trait Real:
-    RealField + Copy + Default + Debug + Display + LowerExp + Send + Sync + sealed::Sealed + 'static
+    RealField
+    + Copy
+    + Default
+    + Debug
+    + Display
+    + LowerExp
+    + Send
+    + Sync
+    + serde::Serialize
+    + serde::de::DeserializeOwned
+    + sealed::Sealed
+    + 'static
 {
     /// The name a case file uses for this precision.
     const NAME: &'static str;

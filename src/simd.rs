@@ -13,7 +13,7 @@
 //! not what they compute.
 
 /// Whether the hot loops may run their AVX2 copies.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Simd {
     /// The AVX2 copies where the CPU has AVX2 and FMA (the default).
     #[default]

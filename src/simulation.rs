@@ -164,6 +164,20 @@ pub trait Simulation: Send {
     fn profile(&self) -> Profile;
     /// Ids of fluid particles stuck to a lifted gate (see [`stuck_to_gate`]).
     fn stuck_to_gate(&self, gate_x: f64, reservoir_depth: f64) -> Vec<u32>;
+
+    /// Writes the solver's whole state to `out` (see [`Solver::save`]), for a
+    /// checkpoint ([`crate::checkpoint`]).
+    ///
+    /// # Errors
+    /// A message when writing fails.
+    fn save_state(&self, out: &mut dyn std::io::Write) -> Result<(), String>;
+
+    /// Replaces the state by one [`Simulation::save_state`] wrote for a simulation
+    /// built from the same case (see [`Solver::restore`]).
+    ///
+    /// # Errors
+    /// A message when `bytes` are not such a state; nothing changes then.
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String>;
 }
 
 /// A [`Solver`] with the case it was built from: the one implementation of
@@ -322,6 +336,22 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Simulation for Typed<
 
     fn stuck_to_gate(&self, gate_x: f64, reservoir_depth: f64) -> Vec<u32> {
         stuck_to_gate(&self.solver, gate_x, reservoir_depth, self.case.spacing())
+    }
+
+    fn save_state(&self, out: &mut dyn std::io::Write) -> Result<(), String> {
+        self.solver.save(out).map_err(|e| e.to_string())
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        self.solver.restore(bytes).map_err(|e| {
+            format!(
+                "the state is not one of a {}-D {} {} {} solver of this case ({e})",
+                D,
+                T::NAME,
+                K::NAME,
+                B::NAME
+            )
+        })
     }
 }
 

@@ -23,9 +23,11 @@ use std::marker::PhantomData;
 pub const DEFAULT_SKIN: f64 = 0.15;
 
 /// How many threads the passes use: a runtime value. Results do not depend on it.
-#[derive(Debug)]
+/// The default is rayon's global pool (one thread per core), without a pool of its
+/// own.
+#[derive(Debug, Default)]
 pub struct Parallelism {
-    pool: rayon::ThreadPool,
+    pool: Option<rayon::ThreadPool>,
 }
 
 impl Parallelism {
@@ -37,12 +39,15 @@ impl Parallelism {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()?;
-        Ok(Self { pool })
+        Ok(Self { pool: Some(pool) })
     }
 
     /// Number of worker threads.
     pub fn threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.pool.as_ref().map_or_else(
+            rayon::current_num_threads,
+            rayon::ThreadPool::current_num_threads,
+        )
     }
 
     /// Runs `f` on this pool.
@@ -56,12 +61,15 @@ impl Parallelism {
     /// `rayon::ThreadPool::install` behind one closure type, so that rayon's
     /// machinery for it is compiled once, not once per caller and solver type.
     fn install_erased(&self, f: &mut (dyn FnMut() + Send)) {
-        self.pool.install(f);
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }
     }
 }
 
 /// Time-step control (eq. 20 and the usual viscous and force limits).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TimeStepping<T> {
     /// Courant number C of `Δt ≤ C min h / max (c + |v|)`, in [0.25, 0.5] in the paper.
     pub cfl: T,
@@ -126,7 +134,7 @@ pub enum StepError {
 /// Wall-clock time spent in each phase of [`Solver::step`], summed over the steps
 /// taken: one `Instant` read per phase per step, so keeping it costs nothing
 /// measurable.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
     /// Reordering by cell and the neighbour grid and lists.
     pub neighbours: std::time::Duration,
@@ -167,7 +175,7 @@ pub struct PhaseSeconds {
 pub const MIN_STEP_FRACTION: f64 = 1e-9;
 
 /// Which limit set the latest Δt.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum StepLimit {
     /// The acoustic (Courant) limit.
     #[default]
@@ -548,6 +556,14 @@ impl<T: Real, const D: usize> Settle<T, D> {
 
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
 /// kernel `K` and boundary model `B`.
+///
+/// Serialisable whole for a checkpoint ([`crate::checkpoint`]): every field that
+/// carries state from one step to the next is kept; the fields marked `skip` are
+/// scratch rebuilt by the next step, or what the machine running it decides (the
+/// thread pool, the case's density-diffusion name), which [`Solver::restore`] takes
+/// from the solver it replaces.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct Solver<T: Real, const D: usize, K, B> {
     /// Particle state.
     pub particles: Particles<T, D>,
@@ -559,8 +575,10 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub viscosity: Viscosity,
     /// Density-diffusion model ([`crate::diffusion`]); none by default, as in the
     /// paper.
+    #[serde(skip)]
     pub density_diffusion: DensityDiffusionName,
     /// Periodic axes.
+    #[serde(skip)]
     pub periodic: Periodicity<T, D>,
     /// Time stepping.
     pub stepping: TimeStepping<T>,
@@ -603,10 +621,13 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub viscous_step: ViscousStep,
     /// Buffers and counters of the implicit viscosity step.
     pub implicit: ImplicitViscosity<T, D>,
+    #[serde(skip)]
     detector: Dilts2000<T, D>,
     fresh_surface: Vec<bool>,
     surface_active: bool,
+    #[serde(skip)]
     order: Vec<u32>,
+    #[serde(skip)]
     cycles: Cycles,
     /// Per list chunk, from the latest pass B: what [`Solver::allowed_dt`] and the
     /// energy accounts' rates read.
@@ -621,10 +642,14 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub phase_times: PhaseTimes,
     // Per-particle factors of the pair terms (see `physics::particle_terms`),
     // recomputed every evaluation, so never permuted.
+    #[serde(skip)]
     pressure_term: Vec<T>,
+    #[serde(skip)]
     volume: Vec<T>,
+    #[serde(skip)]
     stress: Vec<crate::Tensor<T, D>>,
     dt_prev: T,
+    #[serde(skip)]
     par: std::sync::Arc<Parallelism>,
     policy: PhantomData<(K, B)>,
 }
@@ -709,6 +734,39 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// Number of worker threads.
     pub fn threads(&self) -> usize {
         self.par.threads()
+    }
+
+    /// Writes the solver's whole state (every field the type's docs say a checkpoint
+    /// keeps) to `out`, in postcard's binary form: floats as their bits, so a
+    /// [`Solver::restore`] gives the same bits back.
+    ///
+    /// # Errors
+    /// The writer's error, as postcard reports it.
+    pub fn save(&self, out: impl std::io::Write) -> Result<(), postcard::Error> {
+        postcard::to_io(self, out).map(|_| ())
+    }
+
+    /// Replaces this solver's state by one [`Solver::save`] wrote for a solver of
+    /// the same types built from the same case. What a checkpoint does not keep
+    /// stays this solver's: the thread pool, the SIMD choice, the periodic axes, the
+    /// density-diffusion model and the free-surface detector's scratch. Nothing
+    /// changes on an error.
+    ///
+    /// # Errors
+    /// postcard's error when `bytes` are not such a state, or have bytes left over.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), postcard::Error> {
+        let (mut saved, rest): (Self, &[u8]) = postcard::take_from_bytes(bytes)?;
+        if !rest.is_empty() {
+            return Err(postcard::Error::DeserializeBadEncoding);
+        }
+        saved.par = std::sync::Arc::clone(&self.par);
+        saved.simd = self.simd;
+        saved.neighbours.simd = self.neighbours.simd;
+        saved.periodic = self.periodic;
+        saved.density_diffusion = self.density_diffusion;
+        saved.detector = std::mem::take(&mut self.detector);
+        *self = saved;
+        Ok(())
     }
 
     /// Runs `f` with this solver on one of its own worker threads. Every pass then

@@ -72,7 +72,7 @@ pub const DIRECTIONS_3D: usize = 192;
 ///
 /// [`Default`] is off, so a [`Solver`](crate::solver::Solver) built in code behaves as
 /// before unless it is switched on; [`SurfaceTreatment::paper`] is the source paper's.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SurfaceTreatment<T> {
     /// Detect the free surface and treat surface particles.
     pub detect: bool,

@@ -135,7 +135,7 @@ impl ViscosityOperator for Inviscid {
 }
 
 /// The viscosity operator chosen at run time; the solver matches on it once per pass.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Viscosity {
     /// [`DeviatoricStress`], the paper's.
     #[default]

@@ -512,3 +512,44 @@ fn a_sound_speed_beside_depth_stiffness_is_refused() {
         "eos.stiffness",
     );
 }
+
+#[test]
+fn stop_at_then_resume() {
+    let dir = scratch("stop-resume");
+    let out = dir.join("out");
+    let out_s = out.to_str().expect("scratch path is UTF-8");
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/dam_break_wet_bed.toml");
+    let stopped = sphlab(&[
+        "run",
+        case.to_str().expect("UTF-8"),
+        "--out",
+        out_s,
+        "--quiet",
+        "--set",
+        "resolution.particles_per_depth=16",
+        "--set",
+        "time.end=0.01",
+        "--set",
+        "output.png=false",
+        "--stop-at",
+        "0.004",
+    ]);
+    let err = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(stopped.status.code(), Some(0), "{err}");
+    assert!(err.contains("sphlab resume"), "{err}");
+    assert!(out.join("checkpoint.bin").is_file());
+    let resumed = sphlab(&["resume", out_s, "--quiet"]);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(0), "{err}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).expect("a summary");
+    assert!(summary.contains("\"status\": \"completed\""), "{summary}");
+    // At its end already: a later end is needed.
+    let again = sphlab(&["resume", out_s, "--quiet"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert!(err.contains("time.end"), "{err}");
+    let none = sphlab(&["resume", dir.join("nothing").to_str().expect("UTF-8")]);
+    let err = String::from_utf8_lossy(&none.stderr);
+    assert_eq!(none.status.code(), Some(2), "{err}");
+    assert!(err.contains("no checkpoint"), "{err}");
+}

@@ -34,7 +34,8 @@ use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
 use crate::{Real, Vector};
 
 /// An axis-aligned solid box `[lo, hi]` moving with a constant velocity.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct Wall<T: Real, const D: usize> {
     /// Lower corner \[m\] (use a large negative value for an unbounded side).
     pub lo: Vector<T, D>,
@@ -108,7 +109,7 @@ impl<T: Real, const D: usize> Wall<T, D> {
 }
 
 /// Parameters the boundary models read.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallParams<T> {
     /// Lennard-Jones strength `D` \[m²/s²\] (eq. 22; Monaghan suggests `5 g H`).
     pub lj_strength: T,

@@ -136,6 +136,7 @@ impl Case {
                 vtk: true,
                 png: true,
                 surface: true,
+                checkpoint_interval: 0.0,
             },
         }
     }

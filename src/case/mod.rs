@@ -699,6 +699,9 @@ pub struct Output {
     /// Write the free-surface profile `surface/t<time>.csv` at every snapshot time
     /// (see [`crate::profile`]).
     pub surface: bool,
+    /// Simulated seconds between checkpoints (`checkpoint.bin`, see
+    /// [`crate::checkpoint`]); 0: only at the end and when the run is interrupted.
+    pub checkpoint_interval: f64,
 }
 
 impl Case {

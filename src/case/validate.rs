@@ -144,6 +144,14 @@ impl Case {
         self.validate_scales()?;
 
         positive("output.frame_interval", self.output.frame_interval)?;
+        let every = self.output.checkpoint_interval;
+        check(
+            "output.checkpoint_interval",
+            every,
+            every.is_finite() && every >= 0.0,
+            "a finite number of seconds >= 0 (0 = a checkpoint only at the end and when \
+             interrupted)",
+        )?;
         for (i, &s) in self.output.snapshots.iter().enumerate() {
             if !(s.is_finite() && (0.0..=t.end).contains(&s)) {
                 return Err(CaseError::invalid(

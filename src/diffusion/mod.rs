@@ -52,7 +52,7 @@ pub struct DiffusionPair<'a, S, const D: usize> {
 }
 
 /// The parameters of the density-diffusion models.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DiffusionParams<T> {
     /// The δ of δ-SPH (0.1 in Molteni & Colagrossi 2009 and Antuono et al. 2010);
     /// [`NoDiffusion`] does not read it.

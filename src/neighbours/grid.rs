@@ -8,7 +8,7 @@ use crate::{Real, Vector};
 use rayon::prelude::*;
 
 /// How the cells tile space, axis by axis.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Layout<T> {
     // Cells along each axis, the low edge of the first, and their width.
     dims: Vec<usize>,
@@ -20,7 +20,8 @@ struct Layout<T> {
 
 /// The particles sorted by cell (offsets + indices), with what the stencil's pruning
 /// needs of their smoothing lengths.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub(super) struct Grid<T: Real, const D: usize> {
     layout: Layout<T>,
     cell_start: Vec<u32>,

@@ -106,7 +106,7 @@ pub struct SearchInput<'a, T: Real, const D: usize> {
 }
 
 /// The neighbours of the particles of one chunk.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ChunkNeighbours {
     /// `start[k]..start[k + 1]` indexes `list` for the chunk's `k`-th particle.
     pub start: Vec<u32>,
@@ -116,8 +116,11 @@ pub struct ChunkNeighbours {
     // of its own smoothing length (see `Self::same_h`; Verlet lists only, else
     // empty). Every list from a build puts a fluid particle's fluid neighbours first.
     same_h: Vec<u32>,
-    // Scratch for the build and for the split, kept to reuse their allocations.
+    // Scratch for the build and for the split, kept to reuse their allocations
+    // (not part of the state a checkpoint keeps).
+    #[serde(skip)]
     runs: CandidateRuns,
+    #[serde(skip)]
     rest: Vec<u32>,
 }
 
@@ -149,7 +152,8 @@ impl ChunkNeighbours {
 }
 
 /// Cell grid and neighbour lists, reused from step to step without reallocating.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct Neighbours<T: Real, const D: usize> {
     grid: Grid<T, D>,
     verlet: Verlet<T, D>,

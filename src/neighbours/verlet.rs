@@ -14,7 +14,8 @@ use rayon::prelude::*;
 
 /// The candidates within `reach + skin` at the latest build, and the positions and
 /// smoothing lengths they were built for.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub(super) struct Verlet<T: Real, const D: usize> {
     pub(super) candidates: Vec<ChunkNeighbours>,
     pub(super) built_x: Vec<Vector<T, D>>,

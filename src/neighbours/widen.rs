@@ -7,7 +7,7 @@ use super::{ChunkNeighbours, SearchInput, CHUNK, WIDEN_AT_MOST};
 use crate::Real;
 
 /// Scratch for the widening, kept to reuse its allocations.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(super) struct Widening {
     // The grown particles.
     grown: Vec<u32>,

@@ -17,6 +17,7 @@ pub struct CsvSeries {
     out: BufWriter<File>,
     columns: usize,
     rows: usize,
+    bytes: u64,
 }
 
 impl CsvSeries {
@@ -39,10 +40,64 @@ impl CsvSeries {
             out: BufWriter::new(file),
             columns: columns.len(),
             rows: 0,
+            bytes: 0,
         };
         let header: Vec<String> = columns.iter().map(|c| quote(c)).collect();
         series.write_line(&header.join(","))?;
         Ok(series)
+    }
+
+    /// Carries on the series in `path` that had `bytes` written (header included,
+    /// as [`CsvSeries::bytes_written`] said) with `columns`: what was written after
+    /// that is cut off, and rows are appended from there.
+    ///
+    /// # Errors
+    /// [`OutputError::Io`] if the file cannot be opened, is shorter than `bytes`, or
+    /// its header is not `columns`; [`OutputError::NoColumns`] if `columns` is empty.
+    pub fn resume(path: &Path, columns: &[&str], bytes: u64) -> Result<Self> {
+        use std::io::{Read, Seek, SeekFrom};
+        if columns.is_empty() {
+            return Err(OutputError::NoColumns {
+                path: path.to_path_buf(),
+            });
+        }
+        let fail = |why: String| OutputError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(why),
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .map_err(io_error(path))?;
+        let len = file.metadata().map_err(io_error(path))?.len();
+        if len < bytes {
+            return Err(fail(format!(
+                "holds {len} bytes, fewer than the {bytes} written by the checkpoint's time"
+            )));
+        }
+        let header: Vec<String> = columns.iter().map(|c| quote(c)).collect();
+        let header = format!("{}\n", header.join(","));
+        let mut first = vec![0; header.len().min(bytes as usize)];
+        file.read_exact(&mut first).map_err(io_error(path))?;
+        if first != header.as_bytes() {
+            return Err(fail("its header is not that of this series".to_owned()));
+        }
+        file.set_len(bytes).map_err(io_error(path))?;
+        file.seek(SeekFrom::End(0)).map_err(io_error(path))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            out: BufWriter::new(file),
+            columns: columns.len(),
+            rows: 0,
+            bytes,
+        })
+    }
+
+    /// Bytes written to the file, header included (from its start, for a resumed
+    /// series).
+    pub fn bytes_written(&self) -> u64 {
+        self.bytes
     }
 
     /// Appends one row and flushes it to the operating system.
@@ -80,7 +135,9 @@ impl CsvSeries {
             .write_all(line.as_bytes())
             .and_then(|()| self.out.write_all(b"\n"))
             .and_then(|()| self.out.flush())
-            .map_err(io_error(path))
+            .map_err(io_error(path))?;
+        self.bytes += line.len() as u64 + 1;
+        Ok(())
     }
 }
 

@@ -77,6 +77,16 @@ pub enum FolderError {
         /// The path.
         path: PathBuf,
     },
+    /// A run is to be resumed in a folder that holds no run's manifest.
+    #[error(
+        "`{}` has no {MANIFEST_NAME}, so it is not the output folder of an sphlab run \
+         that can be resumed",
+        dir.display()
+    )]
+    NotARun {
+        /// The folder.
+        dir: PathBuf,
+    },
     /// The folder cannot be made, locked or cleaned.
     #[error(transparent)]
     Io(#[from] OutputError),
@@ -88,6 +98,7 @@ pub enum FolderError {
 pub struct RunFolder {
     dir: PathBuf,
     files: Vec<String>,
+    fixed: Vec<String>,
 }
 
 impl RunFolder {
@@ -102,22 +113,80 @@ impl RunFolder {
     pub fn open(dir: &Path, force: bool, fixed: &[&str]) -> Result<Self, FolderError> {
         std::fs::create_dir_all(dir).map_err(io_error(dir))?;
         lock(dir)?;
+        let fixed: Vec<String> = fixed.iter().map(|f| (*f).to_owned()).collect();
         let folder = Self {
             dir: dir.to_owned(),
             files: Vec::new(),
+            fixed: fixed.clone(),
         };
         // From here on, dropping `folder` releases the lock.
         folder.clear_earlier(force)?;
-        for f in fixed {
+        for f in &fixed {
             let path = dir.join(f);
             if path.exists() && !path.is_file() {
                 return Err(FolderError::NotAFile { path });
             }
         }
         let mut folder = folder;
-        folder.files = fixed.iter().map(|f| (*f).to_owned()).collect();
+        folder.files = fixed;
         folder.write_manifest()?;
         Ok(folder)
+    }
+
+    /// Locks `dir` for a run resumed in it: the folder holds the run's manifest,
+    /// whose files stay listed; `fixed` are added to them.
+    ///
+    /// # Errors
+    /// [`FolderError`]: locked by a running process, no manifest, or an I/O error
+    /// naming the path.
+    pub fn reopen(dir: &Path, fixed: &[&str]) -> Result<Self, FolderError> {
+        let manifest = dir.join(MANIFEST_NAME);
+        if !manifest.is_file() {
+            return Err(FolderError::NotARun {
+                dir: dir.to_owned(),
+            });
+        }
+        lock(dir)?;
+        let mut folder = Self {
+            dir: dir.to_owned(),
+            files: Vec::new(),
+            fixed: fixed.iter().map(|f| (*f).to_owned()).collect(),
+        };
+        folder.files = listed(&manifest)?;
+        for f in fixed {
+            if !folder.files.iter().any(|g| g == f) {
+                folder.files.push((*f).to_owned());
+            }
+        }
+        folder.write_manifest()?;
+        Ok(folder)
+    }
+
+    /// `path` (inside the folder, or relative to it) as the manifest writes it.
+    pub fn relative(&self, path: &Path) -> String {
+        let relative = path.strip_prefix(&self.dir).unwrap_or(path);
+        relative.to_string_lossy().replace('\\', "/")
+    }
+
+    /// Removes the files the manifest lists other than the fixed ones and `kept`
+    /// (relative to the folder), and lists only those: for a resumed run, what the
+    /// stopped run wrote after its checkpoint.
+    ///
+    /// # Errors
+    /// [`OutputError::Io`] naming a file that cannot be removed, or the manifest.
+    pub fn keep_only(&mut self, kept: &[String]) -> Result<(), OutputError> {
+        let keep = |f: &String| self.fixed.contains(f) || kept.contains(f);
+        for f in self.files.iter().filter(|f| !keep(f)) {
+            let path = self.dir.join(f);
+            match std::fs::remove_file(&path) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_error(&path)(e)),
+            }
+        }
+        let files = std::mem::take(&mut self.files);
+        self.files = files.into_iter().filter(|f| keep(f)).collect();
+        self.write_manifest()
     }
 
     /// The folder.
@@ -135,9 +204,7 @@ impl RunFolder {
         files: impl IntoIterator<Item = P>,
     ) -> Result<(), OutputError> {
         for file in files {
-            let file = file.as_ref();
-            let relative = file.strip_prefix(&self.dir).unwrap_or(file);
-            let name = relative.to_string_lossy().replace('\\', "/");
+            let name = self.relative(file.as_ref());
             if !self.files.contains(&name) {
                 self.files.push(name);
             }
@@ -180,21 +247,9 @@ impl RunFolder {
                 found: format!("its `{MANIFEST_NAME}`"),
             });
         }
-        let text = std::fs::read_to_string(&manifest).map_err(io_error(&manifest))?;
         let mut folders = Vec::new();
-        for line in text
-            .lines()
-            .filter(|l| !l.is_empty() && !l.starts_with('#'))
-        {
-            // Only plain paths inside the folder; a manifest cannot name anything
-            // outside it.
-            let relative = Path::new(line);
-            if !relative
-                .components()
-                .all(|c| matches!(c, Component::Normal(_)))
-            {
-                continue;
-            }
+        for line in listed(&manifest)? {
+            let relative = Path::new(&line);
             let path = self.dir.join(relative);
             match std::fs::remove_file(&path) {
                 Ok(()) => {}
@@ -215,6 +270,22 @@ impl RunFolder {
         }
         Ok(())
     }
+}
+
+/// The files a manifest lists: only plain paths inside the folder (a manifest
+/// cannot name anything outside it), the manifest itself left out.
+fn listed(manifest: &Path) -> Result<Vec<String>, OutputError> {
+    let text = std::fs::read_to_string(manifest).map_err(io_error(manifest))?;
+    Ok(text
+        .lines()
+        .filter(|l| !l.is_empty() && !l.starts_with('#') && *l != MANIFEST_NAME)
+        .filter(|l| {
+            Path::new(l)
+                .components()
+                .all(|c| matches!(c, Component::Normal(_)))
+        })
+        .map(str::to_owned)
+        .collect())
 }
 
 impl Drop for RunFolder {

@@ -79,6 +79,36 @@ impl VtkSeries {
         Ok(path)
     }
 
+    /// (time, path relative to the series folder) of every frame written so far.
+    pub fn entries(&self) -> &[(f64, String)] {
+        &self.entries
+    }
+
+    /// Carries on a series that had written `entries`: rewrites the `.pvd` for them
+    /// and removes the frames numbered after them (written by a run that went on
+    /// past its checkpoint), so that the next frame is numbered `entries.len()`.
+    ///
+    /// # Errors
+    /// [`OutputError::Io`] if the `.pvd` cannot be written or a later frame removed.
+    pub fn resume(&mut self, entries: Vec<(f64, String)>) -> Result<()> {
+        self.entries = entries;
+        let frames = self.dir.join(FRAMES_DIR);
+        let listing = std::fs::read_dir(&frames).map_err(io_error(&frames))?;
+        for entry in listing.flatten() {
+            let name = entry.file_name();
+            let number = name
+                .to_str()
+                .and_then(|n| n.strip_prefix("frame_"))
+                .and_then(|n| n.strip_suffix(".vtu"))
+                .and_then(|n| n.parse::<usize>().ok());
+            if number.is_some_and(|k| k >= self.entries.len()) {
+                let path = entry.path();
+                std::fs::remove_file(&path).map_err(io_error(&path))?;
+            }
+        }
+        self.write_pvd()
+    }
+
     /// Number of frames written so far.
     pub fn frames_written(&self) -> usize {
         self.entries.len()

@@ -27,6 +27,7 @@ pub use self::observers::{
 pub use self::resources::checked_threads;
 
 use crate::case::{Case, CaseError};
+use crate::checkpoint::{self, Checkpoint, CheckpointError, Clock};
 use crate::energy::EnergyBudget;
 use crate::output::{self, FolderError, OutputError, ParticleFrame, RunFolder};
 use crate::simulation::{self, Diagnostics, Simulation};
@@ -58,6 +59,10 @@ pub struct RunOptions {
     /// Set to a signal's number (2 for SIGINT, 15 for SIGTERM) to stop the run after
     /// the step in progress, with its state written (see [`drive_until`]).
     pub interrupt: Option<Arc<AtomicUsize>>,
+    /// Stop at the end of the first step that reaches this simulated time, with a
+    /// checkpoint, to be resumed later (`sphlab run --stop-at`); the steps are those
+    /// of the run that goes on.
+    pub stop_at: Option<f64>,
 }
 
 impl RunOptions {
@@ -71,6 +76,7 @@ impl RunOptions {
             force: false,
             max_memory: None,
             interrupt: None,
+            stop_at: None,
         }
     }
 }
@@ -102,8 +108,8 @@ pub enum RunError {
     Folder(#[from] FolderError),
     /// The run was stopped by a signal; its state at the stop is written.
     #[error(
-        "interrupted by signal {signal} at t = {time:.6} s; the state there is written, \
-         output in {}", out_dir.display()
+        "interrupted by signal {signal} at t = {time:.6} s; the state there is written \
+         (carry on with `sphlab resume {}`)", out_dir.display()
     )]
     Interrupted {
         /// The signal's number.
@@ -113,6 +119,9 @@ pub enum RunError {
         /// Where the output is.
         out_dir: PathBuf,
     },
+    /// A checkpoint cannot be resumed from (exit code 2, 1 when it cannot be read).
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     /// The thread pool could not be started.
     #[error("cannot start {threads} worker threads: {message}")]
     Threads {
@@ -130,6 +139,8 @@ impl RunError {
             Self::Case(e) => e.exit_code(),
             Self::Folder(FolderError::Io(_)) => 1,
             Self::Folder(_) => 2,
+            Self::Checkpoint(CheckpointError::Io { .. }) => 1,
+            Self::Checkpoint(_) => 2,
             // The shell's convention for a process ended by a signal.
             Self::Interrupted { signal, .. } => 128 + *signal as i32,
             _ => 1,
@@ -142,7 +153,8 @@ impl RunError {
 pub struct RunSummary {
     /// Case name.
     pub case: String,
-    /// "completed", "diverged" or "interrupted".
+    /// "completed", "diverged", "interrupted" (by a signal) or "stopped" (at
+    /// `--stop-at`); the last two leave a checkpoint to resume from.
     pub status: String,
     /// The divergence message, if any.
     pub error: Option<String>,
@@ -309,6 +321,14 @@ pub trait Observer {
     fn finish(&mut self, _view: &View<'_>) -> Result<(), RunError> {
         Ok(())
     }
+
+    /// What a checkpoint keeps of this observer, so that a run resumed from it
+    /// carries on as this one would: a name unique among the run's observers and
+    /// the state's bytes. `None` (the default): nothing to keep, the observer's
+    /// schedule follows from the time alone.
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        None
+    }
 }
 
 /// What [`drive`] reports.
@@ -361,26 +381,130 @@ pub fn drive(
     end: f64,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Outcome, RunError> {
-    drive_until(sim, end, observers, None)
+    drive_until(sim, end, observers, Control::default())
 }
 
 /// Steps between two looks at the interrupt flag of [`drive_until`].
 pub const STEPS_BETWEEN_LOOKS: u64 = 8;
 
-/// [`drive`], stopping early when `interrupt` holds a nonzero signal number: after
-/// the step in progress (at most [`STEPS_BETWEEN_LOOKS`] steps later), the
-/// observers see the state as at a failed step ([`Moment::Stopped`]: a frame is
-/// written), and the signal comes back in [`Outcome::interrupted`]. The steps taken
-/// are those of an uninterrupted run up to there.
+/// What [`drive_until`] does besides stepping and showing the state: stopping on a
+/// signal or at a time, writing checkpoints, carrying on from one.
+#[derive(Default)]
+pub struct Control<'a> {
+    /// A signal's number once one arrived (0 before): the run stops after the step
+    /// in progress.
+    pub interrupt: Option<&'a AtomicUsize>,
+    /// Stop at the end of the first step that reaches this simulated time, as an
+    /// interrupted run stops (with a checkpoint), without changing the steps.
+    pub stop_at: Option<f64>,
+    /// Where checkpoints go and how often.
+    pub checkpoints: Option<Checkpoints>,
+    /// The run carries on from a checkpoint: the observers are not shown the start
+    /// (they saw it before), and the outcome's clock starts from the checkpoint's.
+    pub resumed: Option<Clock>,
+}
+
+/// The checkpoints of a run ([`crate::checkpoint`]): every `interval` of simulated
+/// time (at the end of the first step past each multiple), at the end, and when the
+/// run stops early on a signal or at [`Control::stop_at`].
+pub struct Checkpoints {
+    path: PathBuf,
+    case_toml: String,
+    interval: f64,
+    next: f64,
+    started: Instant,
+    wall_before: f64,
+    /// Checkpoints written.
+    pub written: usize,
+}
+
+impl Checkpoints {
+    /// Checkpoints of `case` into `path` every `case.output.checkpoint_interval`
+    /// (none between when 0), for a run that had spent `clock` before now.
+    ///
+    /// # Errors
+    /// [`RunError::Case`] if the case cannot be written as TOML.
+    pub fn new(path: PathBuf, case: &Case, now: f64, clock: Clock) -> Result<Self, RunError> {
+        let case_toml = toml::to_string(case).map_err(|e| {
+            CaseError::invalid("case", format!("cannot be kept in a checkpoint: {e}"))
+        })?;
+        let interval = case.output.checkpoint_interval;
+        let mut c = Self {
+            path,
+            case_toml,
+            interval,
+            next: f64::INFINITY,
+            started: Instant::now(),
+            wall_before: clock.wall_seconds,
+            written: 0,
+        };
+        c.move_past(now);
+        Ok(c)
+    }
+
+    fn due(&self) -> Due {
+        if self.next.is_finite() {
+            Due::After(self.next)
+        } else {
+            Due::Never
+        }
+    }
+
+    fn move_past(&mut self, now: f64) {
+        if self.interval > 0.0 {
+            self.next = ((now / self.interval).floor() + 1.0) * self.interval;
+        }
+    }
+
+    fn write(
+        &mut self,
+        sim: &dyn Simulation,
+        observers: &[&mut dyn Observer],
+        outcome: &Outcome,
+    ) -> Result<(), RunError> {
+        let header = checkpoint::Header {
+            sphlab_version: env!("CARGO_PKG_VERSION").to_owned(),
+            case_toml: self.case_toml.clone(),
+            time: sim.time(),
+            steps: sim.steps(),
+            observers: observers
+                .iter()
+                .filter_map(|o| o.save())
+                .map(|(name, state)| (name.to_owned(), state))
+                .collect(),
+            clock: Clock {
+                wall_seconds: self.wall_before + self.started.elapsed().as_secs_f64(),
+                solver_seconds: outcome.solver_seconds,
+                observer_seconds: outcome.observer_seconds,
+            },
+        };
+        checkpoint::write(&self.path, &header, sim)?;
+        self.written += 1;
+        self.move_past(sim.time());
+        Ok(())
+    }
+}
+
+/// [`drive`], with what `control` asks for besides:
+/// - with [`Control::interrupt`] holding a nonzero signal number, or once the time
+///   reaches [`Control::stop_at`], the run stops after the step in progress (at most
+///   [`STEPS_BETWEEN_LOOKS`] steps later for a signal): a checkpoint is written, the
+///   observers see the state as at a failed step ([`Moment::Stopped`]: a frame is
+///   written), and the stop comes back in [`Outcome::interrupted`] (0 for a stop at
+///   a time). The steps taken are those of an uninterrupted run up to there.
+/// - checkpoints as [`Checkpoints`] says; each keeps the observers' states
+///   ([`Observer::save`]) from before they see a stop, so a resumed run's output is
+///   that of the run that was not stopped.
 ///
 /// # Errors
-/// The first error of an observer.
+/// The first error of an observer or of a checkpoint.
 pub fn drive_until(
     sim: &mut dyn Simulation,
     end: f64,
     observers: &mut [&mut dyn Observer],
-    interrupt: Option<&AtomicUsize>,
+    mut control: Control<'_>,
 ) -> Result<Outcome, RunError> {
+    let interrupt = control.interrupt;
     let signal = || interrupt.map_or(0, |i| i.load(Ordering::Relaxed));
     let chunk = if interrupt.is_some() {
         STEPS_BETWEEN_LOOKS
@@ -388,11 +512,22 @@ pub fn drive_until(
         u64::MAX
     };
     let mut outcome = Outcome::default();
-    show(&*sim, observers, Moment::Start, &mut outcome)?;
+    match control.resumed {
+        Some(clock) => {
+            outcome.solver_seconds = clock.solver_seconds;
+            outcome.observer_seconds = clock.observer_seconds;
+        }
+        None => show(&*sim, observers, Moment::Start, &mut outcome)?,
+    }
+    let stop_at = control.stop_at.unwrap_or(f64::INFINITY);
     while sim.time() < end - DUE_SLACK {
-        let (mut target, mut pause) = (end, f64::INFINITY);
-        for o in observers.iter() {
-            match o.due() {
+        let (mut target, mut pause) = (end, stop_at);
+        let checkpoint_due = control
+            .checkpoints
+            .as_ref()
+            .map_or(Due::Never, Checkpoints::due);
+        for due in observers.iter().map(|o| o.due()).chain([checkpoint_due]) {
+            match due {
                 Due::At(t) => target = target.min(t),
                 Due::After(t) => pause = pause.min(t),
                 Due::Never => {}
@@ -407,11 +542,24 @@ pub fn drive_until(
             break;
         }
         show(&*sim, observers, Moment::Due, &mut outcome)?;
+        let now = sim.time();
+        let running = now < end - DUE_SLACK;
         let s = signal();
-        if s != 0 && sim.time() < end - DUE_SLACK {
+        let stop = running && (s != 0 || now >= stop_at - DUE_SLACK);
+        if let Some(c) = control.checkpoints.as_mut() {
+            if stop || (running && is_due(checkpoint_due, now)) {
+                c.write(&*sim, observers, &outcome)?;
+            }
+        }
+        if stop {
             show(&*sim, observers, Moment::Stopped, &mut outcome)?;
             outcome.interrupted = Some(s);
             break;
+        }
+    }
+    if outcome.failure.is_none() && outcome.interrupted.is_none() {
+        if let Some(c) = control.checkpoints.as_mut() {
+            c.write(&*sim, observers, &outcome)?;
         }
     }
     let started = Instant::now();
@@ -439,6 +587,29 @@ fn show(
     }
     outcome.observer_seconds += started.elapsed().as_secs_f64();
     Ok(())
+}
+
+/// An observer's state as [`Observer::save`] hands it to a checkpoint.
+fn encode_saved<S: Serialize>(name: &'static str, state: &S) -> Option<(&'static str, Vec<u8>)> {
+    // Plain data of strings and numbers: postcard cannot fail on it.
+    postcard::to_allocvec(state).ok().map(|bytes| (name, bytes))
+}
+
+/// An observer's state from a checkpoint.
+fn decode_saved<S: serde::de::DeserializeOwned>(name: &str, bytes: &[u8]) -> Result<S, RunError> {
+    postcard::from_bytes(bytes).map_err(|e| {
+        saved_mismatch(&format!(
+            "the state of its `{name}` output cannot be read ({e})"
+        ))
+    })
+}
+
+/// A checkpoint whose content does not fit the run resumed from it.
+fn saved_mismatch(why: &str) -> RunError {
+    RunError::Checkpoint(CheckpointError::Mismatch {
+        path: checkpoint::FILE_NAME.into(),
+        why: why.to_owned(),
+    })
 }
 
 /// The fluid particles carried up by the gate, checked at every output time once the
@@ -470,9 +641,28 @@ impl GateWatch {
     }
 }
 
+impl GateWatch {
+    /// Carries on at `now` from the state a checkpoint kept ([`Observer::save`]).
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not such a state.
+    pub fn restore(&mut self, saved: &[u8], now: f64) -> Result<(), RunError> {
+        self.worst = decode_saved(GATE, saved)?;
+        self.schedule.resume_at(now);
+        Ok(())
+    }
+}
+
+/// The name under which a checkpoint keeps a [`GateWatch`].
+const GATE: &str = "gate";
+
 impl Observer for GateWatch {
     fn due(&self) -> Due {
         self.schedule.due()
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        encode_saved(GATE, &self.worst)
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
@@ -495,6 +685,68 @@ impl Observer for GateWatch {
 /// cannot write), [`RunError::Diverged`] when the simulation blows up (output so far
 /// kept), [`RunError::Output`] on I/O failure.
 pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    execute(case, opts, None)
+}
+
+/// `sphlab resume`: carries on the run in the output folder `opts.out_dir` from its
+/// checkpoint ([`crate::checkpoint`]) to the end of its case, or to the `time.end`
+/// that `overrides` give (the one key a resumed run may change). The output is that
+/// of the run that was not stopped: the time series, frames, pictures and summary
+/// go on from the checkpoint, and what the stopped run wrote after it is dropped.
+/// Resuming a run that completed extends it from its end state.
+///
+/// # Errors
+/// [`RunError::Checkpoint`] for a missing, corrupt or foreign checkpoint,
+/// [`RunError::Case`] for an override other than `time.end` or an end not after the
+/// checkpoint; otherwise as [`run_case`].
+pub fn resume_case(
+    opts: &RunOptions,
+    overrides: &[(String, String)],
+) -> Result<RunSummary, RunError> {
+    let dir = &opts.out_dir;
+    let saved = checkpoint::read(dir)?;
+    let mismatch = |why: String| CheckpointError::Mismatch {
+        path: dir.join(checkpoint::FILE_NAME),
+        why,
+    };
+    if let Some((key, _)) = overrides.iter().find(|(k, _)| k != "time.end") {
+        return Err(CaseError::invalid(
+            key,
+            format!(
+                "a resumed run can change only time.end (--set time.end=T); start a new run \
+                 to change {key}"
+            ),
+        )
+        .into());
+    }
+    let text = &saved.header.case_toml;
+    let as_run: Case = toml::from_str(text)
+        .map_err(|e| mismatch(format!("its case cannot be read back ({e})")))?;
+    // A guard against a case reader that reads the kept case differently.
+    if Case::from_toml_str(text).ok().as_ref() != Some(&as_run) {
+        return Err(mismatch("its case does not read back as it was run".into()).into());
+    }
+    let case = Case::from_toml_str_with_overrides(text, overrides)?;
+    let time = saved.header.time;
+    if case.time.end <= time + DUE_SLACK {
+        return Err(CaseError::invalid(
+            "time.end",
+            format!(
+                "must be after the checkpoint's time, t = {time} s (the run is there already); \
+                 give a later end with --set time.end=T"
+            ),
+        )
+        .into());
+    }
+    execute(&case, opts, Some(saved))
+}
+
+/// The one body of [`run_case`] and [`resume_case`].
+fn execute(
+    case: &Case,
+    opts: &RunOptions,
+    resume: Option<Checkpoint>,
+) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     let write = opts.write_output;
     check_features(case, write)?;
@@ -502,14 +754,37 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
     resources::check_memory(case, opts.max_memory)?;
     let mut sim = simulation::build(case, threads)?;
     let out = &opts.out_dir;
+    let (now, clock) = match &resume {
+        Some(cp) => {
+            sim.restore_state(&cp.state)
+                .map_err(|why| saved_mismatch(&why))?;
+            if sim.time() != cp.header.time || sim.steps() != cp.header.steps {
+                return Err(saved_mismatch("its state is not at its header's time"));
+            }
+            (sim.time(), cp.header.clock)
+        }
+        None => (0.0, Clock::default()),
+    };
+    // The state each output writer kept, when resuming: all or none.
+    let saved = |name: &str| -> Result<Option<&[u8]>, RunError> {
+        match &resume {
+            None => Ok(None),
+            Some(cp) => cp.header.observer(name).map(Some).ok_or_else(|| {
+                saved_mismatch(&format!("it keeps no state of the `{name}` output"))
+            }),
+        }
+    };
     let mut fixed = vec!["summary.json"];
     if write {
-        fixed.push("timeseries.csv");
+        fixed.extend(["timeseries.csv", checkpoint::FILE_NAME]);
         if case.output.vtk {
             fixed.push("particles.pvd");
         }
     }
-    let mut folder = RunFolder::open(out, opts.force, &fixed)?;
+    let mut folder = match resume {
+        None => RunFolder::open(out, opts.force, &fixed)?,
+        Some(_) => RunFolder::reopen(out, &fixed)?,
+    };
     let end = case.time.end;
     let schedule = Schedule::of(case);
     let csv = if write {
@@ -517,19 +792,57 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
     } else {
         None
     };
-    let mut series = TimeSeries::new(&*sim, schedule.clone(), csv.as_deref())?;
+    let mut series = match saved("timeseries")? {
+        None => TimeSeries::new(&*sim, schedule.clone(), csv.as_deref())?,
+        Some(state) => TimeSeries::resumed(schedule.clone(), csv.as_deref(), state, now)?,
+    };
     let mut gate = GateWatch::of(case, sim.facts().gate_x, schedule.clone());
+    if let Some(g) = gate.as_mut() {
+        if let Some(state) = saved("gate")? {
+            g.restore(state, now)?;
+        }
+    }
     let mut surface =
         (write && case.output.surface).then(|| SurfaceProfiles::new(out, schedule.snapshots()));
+    if let Some(s) = surface.as_mut() {
+        if let Some(state) = saved("surface")? {
+            s.restore(state, now)?;
+        }
+    }
     #[cfg(feature = "vtk")]
     let mut vtk = match write && case.output.vtk {
         true => Some(VtkFrames::new(out, case.output.frame_interval, end)?),
         false => None,
     };
+    #[cfg(feature = "vtk")]
+    if let Some(v) = vtk.as_mut() {
+        if let Some(state) = saved("vtk")? {
+            v.restore(state, now)?;
+        }
+    }
     #[cfg(feature = "png")]
     let mut png = (write && case.output.png).then(|| Snapshots::new(&*sim, out, &schedule));
+    #[cfg(feature = "png")]
+    if let Some(p) = png.as_mut() {
+        if let Some(state) = saved("png")? {
+            p.restore(state, now)?;
+        }
+    }
     #[cfg(feature = "progress")]
     let mut progress = Progress::new(opts.progress, end);
+
+    if resume.is_some() {
+        // What the stopped run wrote after its checkpoint goes; the rest is kept.
+        let mut kept: Vec<String> = Vec::new();
+        #[cfg(feature = "vtk")]
+        kept.extend(vtk.iter().flat_map(VtkFrames::frame_files));
+        if let Some(s) = surface.as_ref() {
+            kept.extend(s.written.iter().map(|p| folder.relative(p)));
+        }
+        #[cfg(feature = "png")]
+        kept.extend(png.iter().flat_map(|p| p.pictures.iter().cloned()));
+        folder.keep_only(&kept)?;
+    }
 
     let mut observers: Vec<&mut dyn Observer> = vec![&mut series];
     if let Some(g) = gate.as_mut() {
@@ -550,8 +863,21 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
     if let Some(p) = progress.as_mut() {
         observers.push(p);
     }
-    let interrupt = opts.interrupt.as_deref();
-    let outcome = drive_until(&mut *sim, end, &mut observers, interrupt)?;
+    let control = Control {
+        interrupt: opts.interrupt.as_deref(),
+        stop_at: opts.stop_at,
+        checkpoints: match write {
+            true => Some(Checkpoints::new(
+                out.join(checkpoint::FILE_NAME),
+                case,
+                now,
+                clock,
+            )?),
+            false => None,
+        },
+        resumed: resume.is_some().then_some(clock),
+    };
+    let outcome = drive_until(&mut *sim, end, &mut observers, control)?;
     drop(observers);
 
     #[cfg(feature = "vtk")]
@@ -577,7 +903,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
         &*sim,
         &outcome,
         Finished {
-            wall_seconds: started.elapsed().as_secs_f64(),
+            wall_seconds: clock.wall_seconds + started.elapsed().as_secs_f64(),
             initial_energy: series.initial_energy(),
             max_deviation: series.max_deviation(),
             gate_stuck_particles: gate.map(|g| g.worst),
@@ -586,7 +912,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Result<RunSummary, RunError> 
         },
     );
     output::write_json(&out.join("summary.json"), &summary)?;
-    if let Some(signal) = outcome.interrupted {
+    if let Some(signal) = outcome.interrupted.filter(|&s| s != 0) {
         return Err(RunError::Interrupted {
             signal,
             time: summary.end_time,
@@ -646,14 +972,15 @@ impl RunSummary {
             case: case.name.clone(),
             status: match (&outcome.failure, outcome.interrupted) {
                 (Some(_), _) => "diverged",
+                (None, Some(0)) => "stopped",
                 (None, Some(_)) => "interrupted",
                 (None, None) => "completed",
             }
             .into(),
             error: match (&outcome.failure, outcome.interrupted) {
                 (Some(e), _) => Some(e.to_string()),
+                (None, Some(0)) | (None, None) => None,
                 (None, Some(s)) => Some(format!("interrupted by signal {s}")),
-                (None, None) => None,
             },
             fluid_particles: facts.fluid_particles,
             boundary_particles: facts.boundary_particles,

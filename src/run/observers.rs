@@ -1,11 +1,12 @@
 //! The observers of a run: the output folder's writers, the samplers of the studies
 //! and the progress bar.
 
-use super::{Due, Moment, Observer, RunError, View};
+use super::{decode_saved, encode_saved, Due, Moment, Observer, RunError, View};
 use crate::case::Case;
 use crate::energy::EnergyBudget;
 use crate::output::CsvSeries;
 use crate::simulation::Simulation;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// A run's output times: a frame every `frame_interval` (at `k · interval`), the
@@ -62,6 +63,21 @@ impl Schedule {
             Due::At(next)
         } else {
             Due::Never
+        }
+    }
+
+    /// Moves past every output time up to `now`, as the run that reached `now` did
+    /// (the loop landed a step on each and passed it there): for a run resumed at
+    /// `now`.
+    pub fn resume_at(&mut self, now: f64) {
+        while self.frame_time() <= now + 1e-12 {
+            self.next_frame += 1;
+        }
+        while self.snapshot_time() <= now + 1e-12 {
+            self.next_snapshot += 1;
+        }
+        if now >= self.end - 1e-12 {
+            self.end = f64::INFINITY;
         }
     }
 
@@ -134,6 +150,40 @@ impl TimeSeries {
         })
     }
 
+    /// The series of a run resumed at `now` from a checkpoint that kept `saved`
+    /// ([`Observer::save`]), appending to `csv` as it was at the checkpoint (rows
+    /// written after it are dropped).
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not this series' state or the file
+    /// does not hold what the checkpoint says; [`RunError::Output`] when it cannot be
+    /// opened.
+    pub fn resumed(
+        schedule: Schedule,
+        csv: Option<&Path>,
+        saved: &[u8],
+        now: f64,
+    ) -> Result<Self, RunError> {
+        let state: SeriesState = decode_saved(SERIES, saved)?;
+        let mut schedule = schedule;
+        schedule.resume_at(now);
+        let csv = match (csv, state.csv_bytes) {
+            (Some(path), Some(bytes)) => Some(CsvSeries::resume(path, &CSV_COLUMNS, bytes)?),
+            (Some(_), None) => {
+                return Err(super::saved_mismatch(
+                    "the run it was written for kept no timeseries.csv",
+                ))
+            }
+            (None, _) => None,
+        };
+        Ok(Self {
+            schedule,
+            csv,
+            initial: state.initial,
+            max_deviation: state.max_deviation,
+        })
+    }
+
     /// The energy budget at the start.
     pub fn initial_energy(&self) -> EnergyBudget {
         self.initial
@@ -145,9 +195,32 @@ impl TimeSeries {
     }
 }
 
+/// The name under which a checkpoint keeps a [`TimeSeries`].
+const SERIES: &str = "timeseries";
+
+/// What a checkpoint keeps of a [`TimeSeries`].
+#[derive(Serialize, Deserialize)]
+struct SeriesState {
+    initial: EnergyBudget,
+    max_deviation: f64,
+    /// Bytes of `timeseries.csv` written, when there is one.
+    csv_bytes: Option<u64>,
+}
+
 impl Observer for TimeSeries {
     fn due(&self) -> Due {
         self.schedule.due()
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        encode_saved(
+            SERIES,
+            &SeriesState {
+                initial: self.initial,
+                max_deviation: self.max_deviation,
+                csv_bytes: self.csv.as_ref().map(CsvSeries::bytes_written),
+            },
+        )
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
@@ -220,11 +293,42 @@ impl SurfaceProfiles {
     }
 }
 
+impl SurfaceProfiles {
+    /// Carries on at `now` from the state a checkpoint kept ([`Observer::save`]).
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not such a state.
+    pub fn restore(&mut self, saved: &[u8], now: f64) -> Result<(), RunError> {
+        let written: Vec<String> = decode_saved(SURFACE, saved)?;
+        self.next = times_up_to(&self.times, now);
+        self.written = written.iter().map(|f| self.dir.join(f)).collect();
+        Ok(())
+    }
+}
+
+/// How many of `times` (sorted) a run that reached `now` has passed.
+fn times_up_to(times: &[f64], now: f64) -> usize {
+    times.iter().take_while(|&&t| t <= now + 1e-12).count()
+}
+
+/// The name under which a checkpoint keeps [`SurfaceProfiles`].
+const SURFACE: &str = "surface";
+
 impl Observer for SurfaceProfiles {
     fn due(&self) -> Due {
         self.times
             .get(self.next)
             .map_or(Due::Never, |&t| Due::At(t))
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        let names: Vec<String> = self
+            .written
+            .iter()
+            .filter_map(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .collect();
+        encode_saved(SURFACE, &names)
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
@@ -326,6 +430,37 @@ impl VtkFrames {
     pub fn frame_files(&self) -> Vec<String> {
         self.series.frame_files().map(str::to_owned).collect()
     }
+
+    /// Carries on at `now` from the state a checkpoint kept ([`Observer::save`]):
+    /// the `.pvd` lists the frames written up to the checkpoint, and frames the
+    /// stopped run wrote after it are removed.
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not such a state, [`RunError::Output`]
+    /// when the `.pvd` cannot be written or a later frame removed.
+    pub fn restore(&mut self, saved: &[u8], now: f64) -> Result<(), RunError> {
+        let state: FramesState = decode_saved(FRAMES, saved)?;
+        self.series.resume(state.entries)?;
+        while self.next_frame as f64 * self.interval <= now + 1e-12 {
+            self.next_frame += 1;
+        }
+        self.last = state.last;
+        Ok(())
+    }
+}
+
+/// The name under which a checkpoint keeps [`VtkFrames`].
+#[cfg(feature = "vtk")]
+const FRAMES: &str = "vtk";
+
+/// What a checkpoint keeps of [`VtkFrames`].
+#[cfg(feature = "vtk")]
+#[derive(Serialize, Deserialize)]
+struct FramesState {
+    /// (time, file) of every frame written.
+    entries: Vec<(f64, String)>,
+    /// Time of the latest frame.
+    last: f64,
 }
 
 #[cfg(feature = "vtk")]
@@ -335,6 +470,16 @@ impl Observer for VtkFrames {
             return Due::Never;
         }
         Due::At((self.next_frame as f64 * self.interval).min(self.end))
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        encode_saved(
+            FRAMES,
+            &FramesState {
+                entries: self.series.entries().to_vec(),
+                last: self.last,
+            },
+        )
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
@@ -396,11 +541,32 @@ impl Snapshots {
 }
 
 #[cfg(feature = "png")]
+impl Snapshots {
+    /// Carries on at `now` from the state a checkpoint kept ([`Observer::save`]).
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not such a state.
+    pub fn restore(&mut self, saved: &[u8], now: f64) -> Result<(), RunError> {
+        self.pictures = decode_saved(PICTURES, saved)?;
+        self.next = times_up_to(&self.times, now);
+        Ok(())
+    }
+}
+
+/// The name under which a checkpoint keeps [`Snapshots`].
+#[cfg(feature = "png")]
+const PICTURES: &str = "png";
+
+#[cfg(feature = "png")]
 impl Observer for Snapshots {
     fn due(&self) -> Due {
         self.times
             .get(self.next)
             .map_or(Due::Never, |&t| Due::At(t))
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        encode_saved(PICTURES, &self.pictures)
     }
 
     fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
