@@ -165,6 +165,9 @@ pub trait Simulation: Send {
     /// Ids of fluid particles stuck to a lifted gate (see [`stuck_to_gate`]).
     fn stuck_to_gate(&self, gate_x: f64, reservoir_depth: f64) -> Vec<u32>;
 
+    /// What `probe` measures now (see [`crate::probe`]).
+    fn probe(&self, probe: &crate::case::Probe) -> f64;
+
     /// Writes the solver's whole state to `out` (see [`Solver::save`]), for a
     /// checkpoint ([`crate::checkpoint`]).
     ///
@@ -336,6 +339,10 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Simulation for Typed<
 
     fn stuck_to_gate(&self, gate_x: f64, reservoir_depth: f64) -> Vec<u32> {
         stuck_to_gate(&self.solver, gate_x, reservoir_depth, self.case.spacing())
+    }
+
+    fn probe(&self, probe: &crate::case::Probe) -> f64 {
+        crate::probe::measure(&self.solver, &self.case, probe)
     }
 
     fn save_state(&self, out: &mut dyn std::io::Write) -> Result<(), String> {

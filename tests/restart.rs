@@ -2,7 +2,7 @@
 //! the output of the run that was not stopped (time series, frames, `.pvd`, surface
 //! profiles, pictures, the summary's physics), for every boundary model, with the gate
 //! moving and the surface treatment on, in f32 and f64, 2-D and 3-D, periodic and
-//! implicit, on another number of threads; and a checkpoint that is missing, damaged,
+//! implicit, with probes, on another number of threads; and a checkpoint that is missing, damaged,
 //! of another format or asked for a change it cannot take is refused with exit code 2.
 
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
@@ -129,7 +129,10 @@ fn dam_break(sets: &[(&str, &str)]) -> Case {
 
 #[test]
 fn dam_break_morris_f64_resumes_bitwise() {
-    let case = dam_break(&[]);
+    let probes = r#"[{name = "gate_foot", kind = "pressure", at = [0.38, 0.01]},
+        {name = "bed", kind = "water_level", at = [0.6]}]"#;
+    let case = dam_break(&[("probe", probes)]);
+    assert_eq!(case.probes.len(), 2);
     assert!(case.surface.detect);
     assert_resume_is_bitwise("morris", &case, 0.013);
 }

@@ -137,7 +137,9 @@ impl Case {
                 png: true,
                 surface: true,
                 checkpoint_interval: 0.0,
+                probe_interval: 1e-4,
             },
+            probes: Vec::new(),
         }
     }
 }

@@ -428,6 +428,34 @@ pub struct Case {
     pub neighbours: Neighbours,
     /// What a run writes.
     pub output: Output,
+    /// Probes sampled into `probes.csv` (`[[probe]]` tables; none by default).
+    #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<Probe>,
+}
+
+names! {
+    /// What a probe measures (`probe.kind`).
+    pub enum ProbeKind {
+        /// The fluid's pressure at a point \[Pa\] (`at = [x, y]`, `[x, y, z]` in 3-D).
+        Pressure => "pressure",
+        /// The height of the free surface over a vertical line \[m\] (`at = [x]`,
+        /// `[x, z]` in 3-D).
+        WaterLevel => "water_level",
+    }
+}
+
+/// One probe: a column of `probes.csv` (see [`crate::probe`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Probe {
+    /// The column's name: not empty, not `time`, unique among the probes.
+    pub name: String,
+    /// What it measures.
+    #[serde(deserialize_with = "deserialize_name")]
+    pub kind: ProbeKind,
+    /// Where \[m\]: a point for `pressure`, the line's x (and z in 3-D) for
+    /// `water_level`.
+    pub at: Vec<f64>,
 }
 
 /// Tank and initial water, by kind.
@@ -702,6 +730,9 @@ pub struct Output {
     /// Simulated seconds between checkpoints (`checkpoint.bin`, see
     /// [`crate::checkpoint`]); 0: only at the end and when the run is interrupted.
     pub checkpoint_interval: f64,
+    /// Simulated seconds between rows of `probes.csv` (each taken at the end of the
+    /// first step past its time, so the steps do not change).
+    pub probe_interval: f64,
 }
 
 impl Case {

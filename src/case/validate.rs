@@ -1,6 +1,6 @@
 //! Range checks: every non-physical value is an error naming its key.
 
-use super::{Case, CaseError, Geometry, ViscosityName, ViscousStepName};
+use super::{Case, CaseError, Geometry, ProbeKind, ViscosityName, ViscousStepName};
 use std::fmt::Display;
 
 /// Checks one value: finite, and `ok` true, else `key: must be {rule} (got {value})`.
@@ -144,6 +144,8 @@ impl Case {
         self.validate_scales()?;
 
         positive("output.frame_interval", self.output.frame_interval)?;
+        positive("output.probe_interval", self.output.probe_interval)?;
+        self.validate_probes()?;
         let every = self.output.checkpoint_interval;
         check(
             "output.checkpoint_interval",
@@ -159,6 +161,47 @@ impl Case {
                     format!(
                         "every time must be in [0, time.end = {}] (entry {i} is {s})",
                         t.end
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Each probe: a name for its column, a place of the length its kind needs in
+    /// this dimension, finite coordinates.
+    fn validate_probes(&self) -> Result<(), CaseError> {
+        for (i, p) in self.probes.iter().enumerate() {
+            let key = |field: &str| format!("probe[{i}].{field}");
+            let name = p.name.trim();
+            if name.is_empty() || name == "time" || name.contains([',', '"', '\n']) {
+                return Err(CaseError::invalid(
+                    key("name"),
+                    format!(
+                        "must be a column name: not empty, not `time`, without commas, \
+                         quotes or line breaks (got {:?})",
+                        p.name
+                    ),
+                ));
+            }
+            if self.probes[..i].iter().any(|q| q.name.trim() == name) {
+                return Err(CaseError::invalid(
+                    key("name"),
+                    format!("`{name}` names another probe already; each needs its own"),
+                ));
+            }
+            let (len, form) = match (p.kind, self.dimension) {
+                (ProbeKind::Pressure, 3) => (3, "[x, y, z]"),
+                (ProbeKind::Pressure, _) => (2, "[x, y]"),
+                (ProbeKind::WaterLevel, 3) => (2, "[x, z]"),
+                (ProbeKind::WaterLevel, _) => (1, "[x]"),
+            };
+            if p.at.len() != len || p.at.iter().any(|c| !c.is_finite()) {
+                return Err(CaseError::invalid(
+                    key("at"),
+                    format!(
+                        "a {} probe in {}-D takes at = {form} in m, finite (got {:?})",
+                        p.kind, self.dimension, p.at
                     ),
                 ));
             }

@@ -24,7 +24,7 @@ pub const LOCK_NAME: &str = ".sphlab.lock";
 /// The manifest's name.
 pub const MANIFEST_NAME: &str = "manifest.txt";
 /// Files whose presence marks a folder as holding a run's output, manifest or not.
-const RUN_MARKERS: [&str; 3] = ["summary.json", "timeseries.csv", "particles.pvd"];
+const RUN_MARKERS: [&str; 3] = [super::SUMMARY_NAME, super::TIMESERIES_NAME, super::PVD_NAME];
 
 /// Why a run may not write into a folder.
 #[derive(Debug, thiserror::Error)]

@@ -23,6 +23,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub use self::csv::CsvSeries;
+
+/// The run's summary in its output folder.
+pub const SUMMARY_NAME: &str = "summary.json";
+/// The time series in a run's output folder.
+pub const TIMESERIES_NAME: &str = "timeseries.csv";
+/// The ParaView collection of a run's frames in its output folder.
+pub const PVD_NAME: &str = "particles.pvd";
 pub use self::folder::{FolderError, RunFolder, LOCK_NAME, MANIFEST_NAME};
 #[cfg(feature = "png")]
 pub use self::picture::{render_panels, render_particles, Overlay, Panel, PictureStyle};

@@ -8,12 +8,10 @@ use vtkio::model::{
     VertexNumbers, Vtk,
 };
 
-use super::{io_error, norm, OutputError, ParticleFrame, Result};
+use super::{io_error, norm, OutputError, ParticleFrame, Result, PVD_NAME};
 
 /// Sub-folder of the series folder that holds the `.vtu` files.
 const FRAMES_DIR: &str = "frames";
-/// Name of the collection file in the series folder.
-const PVD_NAME: &str = "particles.pvd";
 
 /// ParaView time series: writes DIR/frames/frame_00000.vtu, frame_00001.vtu, ... (VTK XML
 /// UnstructuredGrid, one VTK_VERTEX cell per particle, point data: "velocity" (3 comps),

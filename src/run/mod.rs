@@ -22,7 +22,8 @@ pub use self::observers::Snapshots;
 #[cfg(feature = "vtk")]
 pub use self::observers::VtkFrames;
 pub use self::observers::{
-    surface_file_name, Sampler, Schedule, SurfaceProfiles, TimeSeries, CSV_COLUMNS,
+    surface_file_name, Probes, Sampler, Schedule, SurfaceProfiles, TimeSeries, CSV_COLUMNS,
+    PROBES_NAME, PROBES_PLOT_NAME,
 };
 pub use self::resources::checked_threads;
 
@@ -774,11 +775,11 @@ fn execute(
             }),
         }
     };
-    let mut fixed = vec!["summary.json"];
+    let mut fixed = vec![output::SUMMARY_NAME];
     if write {
-        fixed.extend(["timeseries.csv", checkpoint::FILE_NAME]);
+        fixed.extend([output::TIMESERIES_NAME, checkpoint::FILE_NAME]);
         if case.output.vtk {
-            fixed.push("particles.pvd");
+            fixed.push(output::PVD_NAME);
         }
     }
     let mut folder = match resume {
@@ -788,7 +789,7 @@ fn execute(
     let end = case.time.end;
     let schedule = Schedule::of(case);
     let csv = if write {
-        Some(out.join("timeseries.csv"))
+        Some(out.join(output::TIMESERIES_NAME))
     } else {
         None
     };
@@ -828,6 +829,16 @@ fn execute(
             p.restore(state, now)?;
         }
     }
+    let mut probes = match write && !case.probes.is_empty() {
+        true => match saved("probes")? {
+            None => Probes::new(case, out)?,
+            Some(state) => Probes::resumed(case, out, state, now)?,
+        },
+        false => None,
+    };
+    if let Some(p) = probes.as_ref() {
+        folder.record(p.files())?;
+    }
     #[cfg(feature = "progress")]
     let mut progress = Progress::new(opts.progress, end);
 
@@ -841,6 +852,7 @@ fn execute(
         }
         #[cfg(feature = "png")]
         kept.extend(png.iter().flat_map(|p| p.pictures.iter().cloned()));
+        kept.extend(probes.iter().flat_map(Probes::files).map(str::to_owned));
         folder.keep_only(&kept)?;
     }
 
@@ -857,6 +869,9 @@ fn execute(
     }
     #[cfg(feature = "png")]
     if let Some(p) = png.as_mut() {
+        observers.push(p);
+    }
+    if let Some(p) = probes.as_mut() {
         observers.push(p);
     }
     #[cfg(feature = "progress")]
@@ -911,7 +926,7 @@ fn execute(
             pictures,
         },
     );
-    output::write_json(&out.join("summary.json"), &summary)?;
+    output::write_json(&out.join(output::SUMMARY_NAME), &summary)?;
     if let Some(signal) = outcome.interrupted.filter(|&s| s != 0) {
         return Err(RunError::Interrupted {
             signal,

@@ -271,6 +271,171 @@ pub fn surface_file_name(t: f64) -> String {
     format!("t{text}.csv")
 }
 
+/// The probes' file in a run's output folder.
+pub const PROBES_NAME: &str = "probes.csv";
+/// The probes' plot in a run's output folder.
+pub const PROBES_PLOT_NAME: &str = "probes.png";
+
+/// The case's probes ([`crate::probe`]) into `probes.csv`, one column each after
+/// `time`: a row at the start and at the end of the first step past every
+/// `output.probe_interval` (the steps are not changed), and with PNG output on a
+/// plot of them, `probes.png`, at the finish.
+pub struct Probes {
+    probes: Vec<crate::case::Probe>,
+    interval: f64,
+    next: f64,
+    csv: CsvSeries,
+    plot: Option<PathBuf>,
+}
+
+/// The name under which a checkpoint keeps [`Probes`].
+const PROBES: &str = "probes";
+
+impl Probes {
+    /// The probes of `case` into `out`, `None` when it has none.
+    ///
+    /// # Errors
+    /// [`RunError::Output`] when `probes.csv` cannot be created.
+    pub fn new(case: &Case, out: &Path) -> Result<Option<Self>, RunError> {
+        Self::open(case, out, None)
+    }
+
+    /// The probes of a run resumed at `now` from a checkpoint that kept `saved`:
+    /// `probes.csv` is cut back to its rows up to the checkpoint.
+    ///
+    /// # Errors
+    /// [`RunError::Checkpoint`] when `saved` is not such a state, [`RunError::Output`]
+    /// when the file cannot be opened or does not hold what the checkpoint says.
+    pub fn resumed(
+        case: &Case,
+        out: &Path,
+        saved: &[u8],
+        now: f64,
+    ) -> Result<Option<Self>, RunError> {
+        let bytes: u64 = decode_saved(PROBES, saved)?;
+        let mut probes = Self::open(case, out, Some(bytes))?;
+        if let Some(p) = probes.as_mut() {
+            p.move_past(now);
+        }
+        Ok(probes)
+    }
+
+    fn open(case: &Case, out: &Path, resume: Option<u64>) -> Result<Option<Self>, RunError> {
+        if case.probes.is_empty() {
+            return Ok(None);
+        }
+        let columns: Vec<&str> = std::iter::once("time")
+            .chain(case.probes.iter().map(|p| p.name.trim()))
+            .collect();
+        let path = out.join(PROBES_NAME);
+        let csv = match resume {
+            None => CsvSeries::create(&path, &columns)?,
+            Some(bytes) => CsvSeries::resume(&path, &columns, bytes)?,
+        };
+        Ok(Some(Self {
+            probes: case.probes.clone(),
+            interval: case.output.probe_interval,
+            next: 0.0,
+            csv,
+            plot: (case.output.png && cfg!(feature = "png")).then(|| out.join(PROBES_PLOT_NAME)),
+        }))
+    }
+
+    fn move_past(&mut self, now: f64) {
+        self.next = ((now / self.interval).floor() + 1.0) * self.interval;
+    }
+
+    /// The files it writes, relative to the output folder.
+    pub fn files(&self) -> Vec<&'static str> {
+        let mut files = vec![PROBES_NAME];
+        if self.plot.is_some() {
+            files.push(PROBES_PLOT_NAME);
+        }
+        files
+    }
+}
+
+impl Observer for Probes {
+    fn due(&self) -> Due {
+        Due::After(self.next)
+    }
+
+    fn observe(&mut self, view: &View<'_>, moment: Moment) -> Result<(), RunError> {
+        if moment == Moment::Stopped {
+            return Ok(());
+        }
+        let sim = view.sim();
+        let row: Vec<f64> = std::iter::once(sim.time())
+            .chain(self.probes.iter().map(|p| sim.probe(p)))
+            .collect();
+        self.csv.row(&row)?;
+        self.move_past(sim.time());
+        Ok(())
+    }
+
+    fn finish(&mut self, _view: &View<'_>) -> Result<(), RunError> {
+        #[cfg(feature = "png")]
+        if let Some(path) = &self.plot {
+            plot_probes(self.csv.path(), path, &self.probes)?;
+        }
+        Ok(())
+    }
+
+    fn save(&self) -> Option<(&'static str, Vec<u8>)> {
+        encode_saved(PROBES, &self.csv.bytes_written())
+    }
+}
+
+/// `probes.png`: the probes' columns of `csv` against time, pressures on one chart
+/// and water levels on another.
+#[cfg(feature = "png")]
+fn plot_probes(csv: &Path, png: &Path, probes: &[crate::case::Probe]) -> Result<(), RunError> {
+    use crate::case::ProbeKind;
+    use crate::output::chart::{stacked_charts, Chart, Mark, Series};
+    let text = std::fs::read_to_string(csv).map_err(crate::output::io_error(csv))?;
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let mut charts = Vec::new();
+    for (kind, y_label) in [
+        (ProbeKind::Pressure, "pressure [Pa]"),
+        (ProbeKind::WaterLevel, "water level [m]"),
+    ] {
+        let series: Vec<Series> = probes
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind == kind)
+            .map(|(k, p)| Series {
+                label: p.name.clone(),
+                points: rows
+                    .iter()
+                    .filter_map(|r| Some((*r.first()?, *r.get(k + 1)?)))
+                    .collect(),
+                mark: Mark::Line,
+                colour: k,
+            })
+            .collect();
+        if !series.is_empty() {
+            let chart = Chart {
+                title: format!("probes: {kind}"),
+                x_label: "t [s]".into(),
+                y_label: y_label.into(),
+                log_x: false,
+                log_y: false,
+            };
+            charts.push((chart, series));
+        }
+    }
+    stacked_charts(png, &charts)?;
+    Ok(())
+}
+
 /// The free surface (see [`crate::profile`]) at each snapshot time, into
 /// `surface/t<time>.csv`.
 pub struct SurfaceProfiles {
