@@ -138,6 +138,25 @@ pub fn parse_bytes(text: &str) -> Result<f64, String> {
     }
 }
 
+/// `bytes` in the largest binary unit that keeps the number at least 1 (`1.5 GiB`,
+/// `12.0 MiB`, `800 B`).
+fn size(bytes: f64) -> String {
+    const UNITS: [&str; 4] = ["KiB", "MiB", "GiB", "TiB"];
+    let mut value = bytes;
+    let mut unit = None;
+    for u in UNITS {
+        if value < 1024.0 {
+            break;
+        }
+        value /= 1024.0;
+        unit = Some(u);
+    }
+    match unit {
+        Some(u) => format!("{value:.1} {u}"),
+        None => format!("{bytes:.0} B"),
+    }
+}
+
 /// Refuses a case whose estimated memory exceeds `limit` (default: the machine's
 /// available memory) or whose particles could not be numbered.
 ///
@@ -146,7 +165,6 @@ pub fn parse_bytes(text: &str) -> Result<f64, String> {
 pub fn check_memory(case: &Case, limit: Option<f64>) -> Result<Estimate, CaseError> {
     let estimate = Estimate::of(case);
     let key = "resolution";
-    let size = |b: f64| format!("{:.1} GiB", b / 1024f64.powi(3));
     if estimate.particles.is_nan() || estimate.particles >= f64::from(u32::MAX) {
         return Err(CaseError::invalid(
             key,
@@ -194,6 +212,14 @@ mod tests {
         assert_eq!(parse_bytes("1.5 GiB").unwrap(), 1.5 * 1024f64.powi(3));
         assert_eq!(parse_bytes("1000").unwrap(), 1000.0);
         assert!(parse_bytes("-1G").is_err() && parse_bytes("3X").is_err());
+    }
+
+    #[test]
+    fn sizes_print_in_a_unit_that_keeps_them_readable() {
+        assert_eq!(size(800.0), "800 B");
+        assert_eq!(size(1024.0 * 1024.0), "1.0 MiB");
+        assert_eq!(size(1.5 * 1024f64.powi(3)), "1.5 GiB");
+        assert_eq!(size(64.0 * 1024f64.powi(4)), "64.0 TiB");
     }
 
     #[test]
