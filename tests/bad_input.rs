@@ -95,6 +95,16 @@ fn negative_particles_per_depth() {
 }
 
 #[test]
+fn particles_per_depth_beyond_u32_names_the_range() {
+    let err = rejects(
+        "[resolution]\nparticles_per_depth = 4294967296\n",
+        &[],
+        "resolution.particles_per_depth",
+    );
+    assert!(err.to_string().contains("in [0, 4294967295]"), "{err}");
+}
+
+#[test]
 fn fractional_particles_per_depth() {
     rejects(
         "[resolution]\nparticles_per_depth = 40.5\n",

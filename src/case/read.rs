@@ -487,7 +487,10 @@ fn plain_expected(expected: &dyn Expected) -> String {
     let expected = expected.to_string();
     match expected.as_str() {
         "f32" | "f64" => "a number".to_owned(),
-        "u8" | "u16" | "u32" | "u64" | "usize" => "an integer >= 0".to_owned(),
+        "u8" => "an integer in [0, 255]".to_owned(),
+        "u16" => "an integer in [0, 65535]".to_owned(),
+        "u32" => format!("an integer in [0, {}]", u32::MAX),
+        "u64" | "usize" => "an integer >= 0".to_owned(),
         "a boolean" => "true or false".to_owned(),
         "a sequence" => "an array".to_owned(),
         s if s.starts_with("struct ") => "a table".to_owned(),
