@@ -77,6 +77,7 @@ pub mod neighbours;
 pub mod output;
 pub mod particles;
 pub mod physics;
+pub mod primitives;
 pub mod probe;
 pub mod profile;
 pub mod real;

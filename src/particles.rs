@@ -167,6 +167,69 @@ impl<T: Real, const D: usize> Particles<T, D> {
         i < self.n_fluid
     }
 
+    /// Takes the boundary particles of wall `w` out of the store (a wall that leaves
+    /// the run, [`crate::boundary::Motion::remove_at`]); the others keep their order.
+    /// Returns how many were taken out. Neighbour lists built before are stale.
+    pub fn remove_wall(&mut self, w: u16) -> usize {
+        let keep: Vec<bool> = (0..self.len())
+            .map(|i| i < self.n_fluid || self.wall[i] != w)
+            .collect();
+        let removed = keep.iter().filter(|&&k| !k).count();
+        if removed == 0 {
+            return 0;
+        }
+        fn retain<V>(values: &mut Vec<V>, keep: &[bool]) {
+            let mut k = keep.iter();
+            values.retain(|_| *k.next().unwrap_or(&true));
+        }
+        let Self {
+            n_fluid: _,
+            x,
+            v,
+            rho,
+            p,
+            c,
+            h,
+            h0,
+            m,
+            wall,
+            depth,
+            id,
+            v_half,
+            rho_half,
+            drho,
+            dv,
+            strain,
+            u,
+            u_half,
+            du,
+            leaked,
+            surface,
+        } = self;
+        retain(x, &keep);
+        retain(v, &keep);
+        retain(rho, &keep);
+        retain(p, &keep);
+        retain(c, &keep);
+        retain(h, &keep);
+        retain(h0, &keep);
+        retain(m, &keep);
+        retain(wall, &keep);
+        retain(depth, &keep);
+        retain(id, &keep);
+        retain(v_half, &keep);
+        retain(rho_half, &keep);
+        retain(drho, &keep);
+        retain(dv, &keep);
+        retain(strain, &keep);
+        retain(u, &keep);
+        retain(u_half, &keep);
+        retain(du, &keep);
+        retain(leaked, &keep);
+        retain(surface, &keep);
+        removed
+    }
+
     /// Reorders every per-particle array so that index `k` holds what index
     /// `order[k]` held. `order` must be a permutation that keeps fluid particles in
     /// `0..n_fluid`; `cycles` is scratch space, reused so reordering allocates

@@ -7,58 +7,31 @@
 //! multiples of `dx`, and the gate to the nearest lattice column, so that every
 //! fluid particle starts `dx` from its neighbours and `dx/2` from a wall plane.
 
-use crate::boundary::{BoundaryModel, Wall};
+use crate::boundary::{BoundaryModel, Motion, Wall};
 use crate::eos::Tait;
 use crate::kernel::Kernel;
 use crate::neighbours::Periodicity;
 use crate::particles::{Particles, Seed};
+use crate::primitives::Primitives;
 use crate::{Real, Vector};
 
-/// A value large enough to stand for an unbounded side of a wall box or of the
-/// container (a side at `±FAR` is open).
-pub const FAR: f64 = 1.0e6;
-
-/// A tank of water, possibly with a gate: the dimensions of the layout \[m\].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TankLayout {
-    /// Lattice spacing `dx`.
-    pub dx: f64,
-    /// `h = smoothing_ratio · dx`.
-    pub smoothing_ratio: f64,
-    /// Tank length along x (rounded to a multiple of `dx`).
-    pub length: f64,
-    /// Wall height.
-    pub height: f64,
-    /// Tank width along z (3-D only; rounded to a multiple of `dx`).
-    pub width: f64,
-    /// Water depth behind the gate (or everywhere without one).
-    pub depth: f64,
-    /// A gate at this x with this depth downstream of it, lifted at `gate_speed`.
-    pub gate: Option<Gate>,
-}
-
-/// The dam-break gate and the water layer downstream of it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gate {
-    /// Requested gate position along x \[m\] (snapped to a lattice column).
-    pub x: f64,
-    /// Depth of the downstream layer \[m\].
-    pub layer_depth: f64,
-    /// Upward speed \[m/s\].
-    pub speed: f64,
-}
+pub use crate::primitives::FAR;
 
 /// The particles, walls and the facts about them that a run reports.
 pub struct Scene<T: Real, const D: usize> {
     /// Particle store (fluid first).
     pub particles: Particles<T, D>,
-    /// Wall boxes: floor, side walls, and the gate last (if any).
+    /// Wall boxes: the tank's (floor, side walls, lid), then the solid boxes.
     pub walls: Vec<Wall<T, D>>,
+    /// How each wall moves, one per wall.
+    pub motions: Vec<Motion>,
+    /// Each wall's name (`floor`, `wall_x0`, … for the tank's; the box's own).
+    pub wall_names: Vec<String>,
     /// Fluid particles outside this box have leaked.
     pub container: (Vector<T, D>, Vector<T, D>),
     /// The tank length actually used (a multiple of `dx`).
     pub length: f64,
-    /// The gate position actually used.
+    /// The gate position actually used (the x of the wall box named `gate`).
     pub gate_x: Option<f64>,
     /// Index of the gate in `walls`.
     pub gate_wall: Option<usize>,
@@ -95,43 +68,38 @@ fn lattice<const D: usize>(lo: [i64; D], hi: [i64; D]) -> Vec<[i64; D]> {
     }
 }
 
-impl TankLayout {
-    /// Number of lattice columns along x, and along z in 3-D.
-    fn columns(&self) -> (i64, i64) {
-        (
-            (self.length / self.dx).round().max(1.0) as i64,
-            (self.width / self.dx).round().max(1.0) as i64,
-        )
-    }
+/// The site of lattice index `idx` in f64, z = 0 in 2-D.
+fn site_of<const D: usize>(idx: &[i64; D], dx: f64) -> [f64; 3] {
+    std::array::from_fn(|k| if k < D { site(idx[k], dx) } else { 0.0 })
+}
 
-    /// The gate's lattice column (the reservoir occupies the columns before it).
-    fn gate_column(&self) -> Option<i64> {
-        self.gate
-            .map(|g| (g.x / self.dx - 0.5).round().max(1.0) as i64)
-    }
-
-    /// Height of the still water surface above column `i`.
-    fn surface(&self, i: i64) -> f64 {
-        match (self.gate, self.gate_column()) {
-            (Some(g), Some(col)) if i > col => g.layer_depth,
-            _ => self.depth,
-        }
-    }
-
-    /// Builds the particles and walls for boundary model `B` and kernel `K`, with
-    /// hydrostatic initial densities under `eos` and gravity `g`.
+impl Primitives {
+    /// Lays the particles and walls for boundary model `B` and kernel `K`, with
+    /// hydrostatic initial densities under `eos` and gravity `g`:
+    /// - fluid on every lattice site inside a block, at the density of the
+    ///   hydrostatic pressure below that block's top;
+    /// - the tank's walls as boxes unbounded outwards (floor, the ends along x, in
+    ///   3-D the sides along z, the lid of a closed tank), and each solid box;
+    /// - for a model with boundary particles, its layers: every lattice site within
+    ///   the layers' thickness of the tank's inside, or of a solid box's faces,
+    ///   that lies inside a wall box belongs to the first such box (so corners and
+    ///   boxes that meet get each site once); a plate gets one layer of particles on
+    ///   its plane, over the tank's inside. A wall particle starts at the hydrostatic
+    ///   density of the nearest block ([`Primitives::surface_near`]), ρ0 beyond them.
+    ///   For a model without particles, a plate is given a thickness of `dx`, so that
+    ///   a particle cannot step across it unseen.
     pub fn build<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         &self,
+        smoothing_ratio: f64,
         eos: &Tait<T>,
         g: f64,
     ) -> Scene<T, D> {
         sphlab_dimensions::assert_supported::<D>();
         let dx = self.dx;
-        let (nx, nz) = self.columns();
-        let length = nx as f64 * dx;
-        let width = nz as f64 * dx;
-        let gate_col = self.gate_column();
-        let h = T::lit(self.smoothing_ratio * dx);
+        let tank = &self.tank;
+        let columns = |a: f64| (a / dx).round().max(1.0) as i64;
+        let (nx, nz) = (columns(tank.length), columns(tank.width));
+        let h = T::lit(smoothing_ratio * dx);
         let volume = sphlab_dimensions::volume_of_spacing::<D>(dx);
         let rho0 = eos.rho0.to_f64();
         let hydrostatic = |y: f64, surface: f64| -> T {
@@ -139,15 +107,8 @@ impl TankLayout {
             let p = rho0 * g * (surface - y).max(0.0);
             eos.density_for_pressure(T::lit(p), b)
         };
-        let point = |idx: &[i64; D], x_shift: Option<f64>| -> Vector<T, D> {
-            Vector::from_fn(|k, _| {
-                let x = match (k, x_shift) {
-                    (0, Some(x)) => x,
-                    _ => site(idx[k], dx),
-                };
-                T::lit(x)
-            })
-        };
+        let point =
+            |idx: &[i64; D]| -> Vector<T, D> { Vector::from_fn(|k, _| T::lit(site(idx[k], dx))) };
         let seed = |x: Vector<T, D>, rho: T| Seed {
             x,
             v: Vector::zeros(),
@@ -155,133 +116,163 @@ impl TankLayout {
             m: rho * T::lit(volume),
             h,
         };
+        let interior = |k: usize| if k == 0 { nx } else { nz };
 
-        let rows = |depth: f64| (depth / dx).round() as i64;
+        let top = self.blocks.iter().map(|b| b.hi[1]).fold(0.0, f64::max);
         let mut lo = [0i64; D];
         let mut hi = [0i64; D];
         hi[0] = nx;
-        hi[1] = rows(self.depth);
+        hi[1] = (top / dx).ceil() as i64 + 1;
         if D == 3 {
             hi[2] = nz;
         }
         let fluid: Vec<Seed<T, D>> = lattice::<D>(lo, hi)
             .into_iter()
-            .filter(|idx| {
-                let col = idx[0];
-                match gate_col {
-                    Some(gc) if col == gc => false,
-                    Some(gc) if col > gc => idx[1] < rows(self.surface(col)),
-                    _ => true,
-                }
-            })
-            .map(|idx| {
-                let x = point(&idx, None);
-                let rho = hydrostatic(x[1].to_f64(), self.surface(idx[0]));
-                seed(x, rho)
+            .filter_map(|idx| {
+                let x = point(&idx);
+                let block = self.block_at(&site_of(&idx, dx))?;
+                Some(seed(x, hydrostatic(x[1].to_f64(), block.hi[1])))
             })
             .collect();
 
-        // Wall boxes: the floor, the end walls along x and, in 3-D, along z.
+        // The tank's walls, then the solid boxes.
         let far = T::lit(FAR);
         let zero = T::zero();
+        let wall_rows = (tank.height / dx).round() as i64;
         let still = Vector::<T, D>::zeros();
         let mut walls = Vec::new();
-        let boxed = |set: &dyn Fn(&mut Vector<T, D>, &mut Vector<T, D>)| {
+        let mut names = Vec::new();
+        let mut boxed = |name: &str, set: &dyn Fn(&mut Vector<T, D>, &mut Vector<T, D>)| {
             let mut lo = Vector::from_element(-far);
             let mut hi = Vector::from_element(far);
             set(&mut lo, &mut hi);
-            Wall {
+            walls.push(Wall {
                 lo,
                 hi,
                 velocity: still,
-            }
+            });
+            names.push(name.to_owned());
         };
-        walls.push(boxed(&|_, hi| hi[1] = zero));
-        walls.push(boxed(&|_, hi| hi[0] = zero));
-        walls.push(boxed(&|lo, _| lo[0] = T::lit(length)));
+        boxed("floor", &|_, hi| hi[1] = zero);
+        boxed("wall_x0", &|_, hi| hi[0] = zero);
+        boxed("wall_x1", &|lo, _| lo[0] = T::lit(tank.length));
         if D == 3 {
-            walls.push(boxed(&|_, hi| hi[2] = zero));
-            walls.push(boxed(&|lo, _| lo[2] = T::lit(width)));
+            boxed("wall_z0", &|_, hi| hi[2] = zero);
+            boxed("wall_z1", &|lo, _| lo[2] = T::lit(tank.width));
+        }
+        if tank.closed {
+            boxed("lid", &|lo, _| lo[1] = T::lit(wall_rows as f64 * dx));
+        }
+        let mut motions: Vec<Motion> = walls.iter().map(|_| Motion::constant([0.0; 3])).collect();
+        let tank_walls = walls.len();
+        let half_plate = if B::HAS_PARTICLES { 0.0 } else { 0.5 * dx };
+        for s in &self.solids {
+            let plate = s.plate_axis(D);
+            let velocity = s.motion.velocity(0.0);
+            walls.push(Wall {
+                lo: Vector::from_fn(|k, _| {
+                    T::lit(if plate == Some(k) {
+                        s.lo[k] - half_plate
+                    } else {
+                        s.lo[k]
+                    })
+                }),
+                hi: Vector::from_fn(|k, _| {
+                    T::lit(if plate == Some(k) {
+                        s.hi[k] + half_plate
+                    } else {
+                        s.hi[k]
+                    })
+                }),
+                velocity: Vector::from_fn(|k, _| T::lit(velocity[k])),
+            });
+            names.push(s.name.clone());
+            motions.push(s.motion.clone());
         }
 
-        let support_layers = (K::SUPPORT * self.smoothing_ratio).ceil() as i64;
+        let support_layers = (K::SUPPORT * smoothing_ratio).ceil() as i64;
         let layers = B::layers(support_layers as usize) as i64;
-        let wall_rows = (self.height / dx).round() as i64;
+        let thickness = layers as f64 * dx;
         let mut boundary = Vec::new();
         if B::HAS_PARTICLES && layers > 0 {
-            lo[0] = -layers;
-            hi[0] = nx + layers;
+            for k in 0..D {
+                lo[k] = -layers;
+                hi[k] = interior(k) + layers;
+            }
             lo[1] = -layers;
-            hi[1] = wall_rows;
-            if D == 3 {
-                lo[2] = -layers;
-                hi[2] = nz + layers;
-            }
+            hi[1] = wall_rows + if tank.closed { layers } else { 0 };
             for idx in lattice::<D>(lo, hi) {
-                let x = point(&idx, None);
-                if let Some(w) = walls.iter().position(|w| w.contains(&x)) {
-                    boundary.push((
-                        seed(x, hydrostatic(x[1].to_f64(), self.surface(idx[0]))),
-                        w as u16,
-                        walls[w].depth(&x),
-                    ));
+                let x = point(&idx);
+                let Some(w) = walls.iter().position(|w| w.contains(&x)) else {
+                    continue;
+                };
+                let depth = walls[w].depth(&x);
+                if depth.to_f64() >= thickness {
+                    continue;
                 }
+                let at = site_of(&idx, dx);
+                let surface = self
+                    .surface_near(&at, thickness)
+                    .unwrap_or(f64::NEG_INFINITY);
+                let mut s = seed(x, hydrostatic(x[1].to_f64(), surface));
+                s.v = walls[w].velocity;
+                boundary.push((s, w as u16, depth));
             }
-        }
-
-        let mut gate_x = None;
-        let mut gate_wall = None;
-        if let (Some(gate), Some(col)) = (self.gate, gate_col) {
-            let xg = site(col, dx);
-            gate_x = Some(xg);
-            // One layer on the gate plane; the reflective model gives the gate a
-            // thickness of dx so that a particle cannot step across it unseen.
-            let half_thickness = if B::HAS_PARTICLES { 0.0 } else { 0.5 * dx };
-            let mut lo_g = Vector::from_element(-far);
-            let mut hi_g = Vector::from_element(far);
-            lo_g[0] = T::lit(xg - half_thickness);
-            hi_g[0] = T::lit(xg + half_thickness);
-            lo_g[1] = zero;
-            hi_g[1] = T::lit(self.height);
-            let mut velocity = Vector::zeros();
-            velocity[1] = T::lit(gate.speed);
-            let w = walls.len();
-            walls.push(Wall {
-                lo: lo_g,
-                hi: hi_g,
-                velocity,
-            });
-            gate_wall = Some(w);
-            if B::HAS_PARTICLES {
-                lo[0] = col;
-                hi[0] = col + 1;
-                lo[1] = 0;
-                hi[1] = wall_rows;
-                if D == 3 {
-                    lo[2] = 0;
-                    hi[2] = nz;
+            // Plates: one layer on the plane, over the tank's inside.
+            for (j, s) in self.solids.iter().enumerate() {
+                let Some(a) = s.plate_axis(D) else { continue };
+                let w = tank_walls + j;
+                for k in 0..D {
+                    lo[k] = 0;
+                    hi[k] = if k == 1 { wall_rows } else { interior(k) };
                 }
+                lo[a] = 0;
+                hi[a] = 1;
                 for idx in lattice::<D>(lo, hi) {
-                    let x = point(&idx, Some(xg));
-                    let mut s = seed(x, hydrostatic(x[1].to_f64(), self.depth));
-                    s.v = velocity;
-                    boundary.push((s, w as u16, zero));
+                    let mut x = point(&idx);
+                    x[a] = T::lit(s.lo[a]);
+                    let mut at = site_of(&idx, dx);
+                    at[a] = s.lo[a];
+                    let inside = (0..D).all(|k| k == a || (s.lo[k] <= at[k] && at[k] < s.hi[k]));
+                    if !inside {
+                        continue;
+                    }
+                    let surface = self
+                        .surface_near(&at, thickness)
+                        .unwrap_or(f64::NEG_INFINITY);
+                    let mut seeded = seed(x, hydrostatic(x[1].to_f64(), surface));
+                    seeded.v = walls[w].velocity;
+                    boundary.push((seeded, w as u16, zero));
                 }
             }
         }
 
+        let gate_wall = self
+            .solids
+            .iter()
+            .position(|s| s.name == "gate")
+            .map(|j| tank_walls + j);
+        let gate_x = gate_wall.map(|w| {
+            let s = &self.solids[w - tank_walls];
+            0.5 * (s.lo[0] + s.hi[0])
+        });
         let mut c_lo = Vector::zeros();
         let mut c_hi = Vector::from_element(far);
-        c_hi[0] = T::lit(length);
+        c_hi[0] = T::lit(tank.length);
         if D == 3 {
-            c_hi[2] = T::lit(width);
+            c_hi[2] = T::lit(tank.width);
+        }
+        if tank.closed {
+            c_hi[1] = T::lit(wall_rows as f64 * dx);
         }
         c_lo[1] = zero;
         Scene {
             particles: Particles::new(&fluid, &boundary),
             walls,
+            motions,
+            wall_names: names,
             container: (c_lo, c_hi),
-            length,
+            length: tank.length,
             gate_x,
             gate_wall,
             periodic: Periodicity::default(),
@@ -424,9 +415,19 @@ impl ChannelLayout {
             ChannelTop::FreeSurface => 2.0 * self.width,
             ChannelTop::Wall { .. } => self.width,
         });
+        let motions = walls
+            .iter()
+            .map(|w| Motion::constant_of(&w.velocity))
+            .collect();
+        let wall_names = ["floor", "lid"][..walls.len()]
+            .iter()
+            .map(|n| n.to_string())
+            .collect();
         Scene {
             particles: Particles::new(&fluid, &boundary),
             walls,
+            motions,
+            wall_names,
             container: (c_lo, c_hi),
             length: self.period(),
             gate_x: None,

@@ -11,35 +11,14 @@ use crate::eos::{Stiffness, Tait};
 use crate::implicit::ViscousStep;
 use crate::kernel::Kernel;
 use crate::physics::{ArtificialViscosity, Physics};
+use crate::primitives::Primitives;
 use crate::run::RunError;
-use crate::scene::{ChannelLayout, ChannelTop, Gate, TankLayout};
+use crate::scene::{ChannelLayout, ChannelTop};
 use crate::simd::Simd;
 use crate::solver::{Parallelism, Solver, TimeStepping};
 use crate::surface::SurfaceTreatment;
 use crate::viscosity::Viscosity;
 use crate::{Real, Vector};
-
-/// The case's tank, gate and resolution as a [`TankLayout`].
-pub fn layout_of(case: &Case) -> TankLayout {
-    use crate::case::Geometry;
-    let g = &case.geometry;
-    TankLayout {
-        dx: case.spacing(),
-        smoothing_ratio: case.resolution.smoothing_ratio,
-        length: g.tank_length(),
-        height: g.tank_height(),
-        width: g.tank_width(),
-        depth: g.reference_depth(),
-        gate: match g {
-            Geometry::DamBreak(d) => Some(Gate {
-                x: d.reservoir_length,
-                layer_depth: d.layer_depth,
-                speed: d.gate_speed,
-            }),
-            _ => None,
-        },
-    }
-}
 
 /// A film's or channel's layout; `None` for a tank. The square is repeated along
 /// the periodic axes as often as the largest kernel support (`surface_h_factor`
@@ -49,7 +28,7 @@ pub fn channel_layout_of<K: Kernel>(case: &Case, surface_h_factor: f64) -> Optio
     let top = match &case.geometry {
         Geometry::Film(_) => ChannelTop::FreeSurface,
         Geometry::Channel(c) => ChannelTop::Wall { speed: c.lid_speed },
-        Geometry::DamBreak(_) | Geometry::Hydrostatic(_) => return None,
+        Geometry::DamBreak(_) | Geometry::Hydrostatic(_) | Geometry::Tank(_) => return None,
     };
     let sites = case.particles_per_depth() as usize;
     let ratio = case.resolution.smoothing_ratio;
@@ -74,7 +53,9 @@ pub fn scene_of<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     };
     match channel_layout_of::<K>(case, largest_h_factor) {
         Some(layout) => layout.build::<T, D, K, B>(eos),
-        None => layout_of(case).build::<T, D, K, B>(eos, case.fluid.gravity),
+        None => Primitives::of(case)
+            .expect("a case that is no periodic cell is a tank")
+            .build::<T, D, K, B>(case.resolution.smoothing_ratio, eos, case.fluid.gravity),
     }
 }
 
@@ -171,6 +152,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let particles = std::mem::take(&mut scene.particles);
     let walls = scene.walls.clone();
     let mut solver = Solver::new(particles, walls, physics, viscosity, stepping, par);
+    solver.motions = scene.motions.clone();
     solver.container = Some(scene.container);
     solver.periodic = scene.periodic;
     solver.viscous_step = match case.time.viscous_step {

@@ -1,7 +1,7 @@
 //! The solver: state, the paper's predictor–corrector (eqs. 17–19) and the adaptive
 //! time step (eq. 20 plus viscous and body-force limits).
 
-use crate::boundary::{BoundaryModel, Wall, WallPass};
+use crate::boundary::{BoundaryModel, Motion, Wall, WallPass};
 use crate::diffusion::{DensityDiffusion, DensityDiffusionName, DensityDiffusionVisitor};
 use crate::energy::{EnergyAccounts, EnergyBudget};
 use crate::implicit::{self, ImplicitViscosity, KickInput, SolveError, ViscousStep};
@@ -554,6 +554,17 @@ impl<T: Real, const D: usize> Settle<T, D> {
     }
 }
 
+/// A wall that left the run ([`Motion::remove_at`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Removal {
+    /// Its index in [`Solver::walls`].
+    pub wall: usize,
+    /// The time it left \[s\].
+    pub time: f64,
+    /// Its boundary particles taken out of the store.
+    pub particles: usize,
+}
+
 /// The weakly-compressible SPH solver, generic over precision `T`, dimension `D`,
 /// kernel `K` and boundary model `B`.
 ///
@@ -569,6 +580,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub particles: Particles<T, D>,
     /// Solid walls (tank sides, gate).
     pub walls: Vec<Wall<T, D>>,
+    /// How each wall moves, one per wall ([`Motion`]); [`Solver::new`] gives each
+    /// its box's constant velocity.
+    pub motions: Vec<Motion>,
+    /// The walls that have left the run, in the order they left.
+    pub removals: Vec<Removal>,
     /// Physical parameters.
     pub physics: Physics<T, D>,
     /// Viscosity operator.
@@ -688,9 +704,15 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         par: Parallelism,
     ) -> Self {
         sphlab_dimensions::assert_supported::<D>();
+        let motions = walls
+            .iter()
+            .map(|w| Motion::constant_of(&w.velocity))
+            .collect();
         let mut s = Self {
             particles,
             walls,
+            motions,
+            removals: Vec::new(),
             physics,
             viscosity,
             density_diffusion: DensityDiffusionName::default(),
@@ -1255,7 +1277,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// [`StepError`] when the state diverges or the grid cannot be built.
     pub fn step(&mut self, t_limit: f64) -> Result<(), StepError> {
         let started = std::time::Instant::now();
-        let due = self.reorder_every > 0
+        let removed = self.move_walls();
+        let due = !removed
+            && self.reorder_every > 0
             && self.steps > 0
             && self.steps >= self.reordered_at + self.reorder_every;
         // Reordering invalidates the lists, so it waits for a step that builds them
@@ -1287,6 +1311,48 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let checked = self.fault_to_error(fault);
         self.phase_times.integration += integrating.elapsed();
         checked
+    }
+
+    /// Applies the walls' motion laws at the current time: sets each wall's velocity
+    /// from a table (and its particles' velocity with it) and takes out the walls due
+    /// for removal. Returns whether a wall left (the neighbour lists are then stale).
+    fn move_walls(&mut self) -> bool {
+        let mut removed = false;
+        for (w, motion) in self.motions.iter_mut().enumerate() {
+            let tag = w as u16;
+            if motion.due_for_removal(self.time) {
+                motion.removed = true;
+                let particles = self.particles.remove_wall(tag);
+                self.walls[w] = Wall::vacated();
+                self.removals.push(Removal {
+                    wall: w,
+                    time: self.time,
+                    particles,
+                });
+                removed = true;
+                continue;
+            }
+            if motion.removed || !motion.varies() {
+                continue;
+            }
+            let now = motion.velocity(self.time);
+            let velocity = Vector::<T, D>::from_fn(|k, _| T::lit(now[k]));
+            if velocity == self.walls[w].velocity {
+                continue;
+            }
+            self.walls[w].velocity = velocity;
+            let p = &mut self.particles;
+            for i in p.n_fluid..p.len() {
+                if p.wall[i] == tag {
+                    p.v[i] = velocity;
+                    p.v_half[i] = velocity;
+                }
+            }
+        }
+        if removed {
+            self.neighbours.invalidate();
+        }
+        removed
     }
 
     /// Steps until the simulated time reaches `t_end`, the last step shortened to

@@ -28,6 +28,9 @@ crate::registry::models! {
     }
 }
 
+mod motion;
+pub use motion::Motion;
+
 use crate::eos::Tait;
 use crate::kernel::Kernel;
 use crate::neighbours::{ChunkNeighbours, Periodicity, CHUNK};
@@ -70,6 +73,16 @@ impl<T: Real, const D: usize> Wall<T, D> {
     /// `true` when `x` lies strictly inside the box.
     pub fn contains(&self, x: &Vector<T, D>) -> bool {
         (0..D).all(|k| x[k] > self.lo[k] && x[k] < self.hi[k])
+    }
+
+    /// The box of a wall that has left the run ([`Motion::remove_at`]): empty, so it
+    /// contains no point and lies infinitely far from every one, and still.
+    pub fn vacated() -> Self {
+        Self {
+            lo: Vector::from_element(T::MAX),
+            hi: Vector::from_element(-T::MAX),
+            velocity: Vector::zeros(),
+        }
     }
 
     /// Moves the box by `velocity · dt`.

@@ -8,7 +8,7 @@
 use super::{
     ArtificialViscosity, BoundaryName, Case, Channel, DamBreak, Eos, Film, Fluid, Geometry,
     GeometryKind, Hydrostatic, KernelName, Neighbours, Output, Precision, Preset, Resolution,
-    SimdName, Stiffness, Surface, Time, ViscosityName, ViscousStepName, Walls,
+    SimdName, Stiffness, Surface, Tank, Time, ViscosityName, ViscousStepName, Walls,
 };
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
@@ -50,6 +50,17 @@ impl Case {
                     tank_height: 0.4,
                     tank_width: 0.2,
                     depth: 0.2,
+                }),
+                1.0,
+            ),
+            GeometryKind::Tank => (
+                "tank",
+                Geometry::Tank(Tank {
+                    tank_length: 1.0,
+                    tank_height: 0.5,
+                    tank_width: 0.2,
+                    closed: false,
+                    depth: None,
                 }),
                 1.0,
             ),
@@ -140,6 +151,8 @@ impl Case {
                 probe_interval: 1e-4,
             },
             probes: Vec::new(),
+            fluid_blocks: Vec::new(),
+            wall_boxes: Vec::new(),
         }
     }
 }

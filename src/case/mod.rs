@@ -344,6 +344,9 @@ names! {
         DamBreak => "dam_break",
         /// Water at rest in a closed tank.
         Hydrostatic => "hydrostatic",
+        /// A tank of the case's own: `[[fluid_block]]`s of water in it, and
+        /// `[[wall_box]]`es (obstacles, gates) where the case puts them.
+        Tank => "tank",
         /// A film flowing down an inclined plane: wall below, free surface above,
         /// periodic along the slope (SPEC §7).
         Film => "film",
@@ -431,6 +434,12 @@ pub struct Case {
     /// Probes sampled into `probes.csv` (`[[probe]]` tables; none by default).
     #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
     pub probes: Vec<Probe>,
+    /// Boxes of water (`[[fluid_block]]`), after those of a preset geometry.
+    #[serde(default, rename = "fluid_block", skip_serializing_if = "Vec::is_empty")]
+    pub fluid_blocks: Vec<FluidBlock>,
+    /// Solid boxes (`[[wall_box]]`), after those of a preset geometry.
+    #[serde(default, rename = "wall_box", skip_serializing_if = "Vec::is_empty")]
+    pub wall_boxes: Vec<WallBox>,
 }
 
 names! {
@@ -466,6 +475,8 @@ pub enum Geometry {
     DamBreak(DamBreak),
     /// Water at rest in a closed tank.
     Hydrostatic(Hydrostatic),
+    /// A tank filled by `[[fluid_block]]`s.
+    Tank(Tank),
     /// A film down an inclined plane.
     Film(Film),
     /// A periodic channel between two walls.
@@ -520,6 +531,66 @@ pub struct DamBreak {
     pub gate_speed: f64,
 }
 
+/// A tank of the case's own (`kind = "tank"`): walls around `[0, tank_length] ×
+/// [0, tank_height]` (`× [0, tank_width]` in 3-D), open at the top unless `closed`;
+/// its water is the `[[fluid_block]]`s, its obstacles and gates the `[[wall_box]]`es.
+/// Lengths in m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tank {
+    /// Inner length along x, m (rounded to a whole number of particle spacings).
+    pub tank_length: f64,
+    /// Wall height, m.
+    pub tank_height: f64,
+    /// Inner width along z, m (3-D only; rounded like the length).
+    pub tank_width: f64,
+    /// A lid at `tank_height`: a closed box.
+    pub closed: bool,
+    /// The reference depth H, m: the resolution is counted across it, and it is
+    /// the Tait stiffness's `H`. Left out: the highest top of a fluid block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<f64>,
+}
+
+/// A box of water at rest (`[[fluid_block]]`): the lattice sites inside `[lo, hi)`,
+/// at hydrostatic density below the block's top. In m, `[x, y]` (`[x, y, z]` in 3-D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    /// Names the block in messages; unique among the blocks.
+    pub name: String,
+    /// Lower corner, m.
+    pub lo: Vec<f64>,
+    /// Upper corner, m.
+    pub hi: Vec<f64>,
+}
+
+/// A solid box (`[[wall_box]]`): an obstacle, or with zero thickness along one axis a
+/// plate such as a gate; laid with the boundary model's particles. It may move with
+/// a constant `velocity` or a `motion` table, and leave the run at `remove_at`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallBox {
+    /// Names the box in messages and for `force` probes; unique among the boxes.
+    pub name: String,
+    /// Lower corner, m.
+    pub lo: Vec<f64>,
+    /// Upper corner, m (equal to `lo` along at most one axis: a plate).
+    pub hi: Vec<f64>,
+    /// Constant velocity, m/s, one component per axis; left out: at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Vec<f64>>,
+    /// Piecewise-linear velocity: rows `[t, vx, vy]` (`[t, vx, vy, vz]` in 3-D), times
+    /// increasing; held at the first row before it and the last after it. Instead of
+    /// `velocity`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<Vec<Vec<f64>>>,
+    /// When the box and its particles leave the run, s (0: an instantaneous release
+    /// at the start); left out: never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remove_at: Option<f64>,
+}
+
 /// Water at rest in a closed tank. Lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -540,6 +611,7 @@ impl Geometry {
         match self {
             Self::DamBreak(_) => GeometryKind::DamBreak,
             Self::Hydrostatic(_) => GeometryKind::Hydrostatic,
+            Self::Tank(_) => GeometryKind::Tank,
             Self::Film(_) => GeometryKind::Film,
             Self::Channel(_) => GeometryKind::Channel,
         }
@@ -555,7 +627,7 @@ impl Geometry {
         match self {
             Self::Film(g) => g.body_force,
             Self::Channel(g) => g.body_force,
-            Self::DamBreak(_) | Self::Hydrostatic(_) => 0.0,
+            Self::DamBreak(_) | Self::Hydrostatic(_) | Self::Tank(_) => 0.0,
         }
     }
 
@@ -564,6 +636,7 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_length,
             Self::Hydrostatic(g) => g.tank_length,
+            Self::Tank(g) => g.tank_length,
             Self::Film(g) => g.side,
             Self::Channel(g) => g.width,
         }
@@ -574,6 +647,7 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_height,
             Self::Hydrostatic(g) => g.tank_height,
+            Self::Tank(g) => g.tank_height,
             Self::Film(g) => g.side,
             Self::Channel(g) => g.width,
         }
@@ -584,17 +658,25 @@ impl Geometry {
         match self {
             Self::DamBreak(g) => g.tank_width,
             Self::Hydrostatic(g) => g.tank_width,
+            Self::Tank(g) => g.tank_width,
             Self::Film(g) => g.side,
             Self::Channel(g) => g.width,
         }
     }
 
     /// The depth the resolution is counted across and the EOS's `H`:
-    /// `reservoir_depth` for a dam break, `depth` for a hydrostatic tank, m.
-    pub const fn reference_depth(&self) -> f64 {
+    /// `reservoir_depth` for a dam break, `depth` for a hydrostatic tank, m. A
+    /// `tank` that leaves `depth` out takes the highest top of `blocks`.
+    pub fn reference_depth(&self, blocks: &[FluidBlock]) -> f64 {
         match self {
             Self::DamBreak(g) => g.reservoir_depth,
             Self::Hydrostatic(g) => g.depth,
+            Self::Tank(g) => g.depth.unwrap_or_else(|| {
+                blocks
+                    .iter()
+                    .filter_map(|b| b.hi.get(1).copied())
+                    .fold(f64::NAN, f64::max)
+            }),
             Self::Film(g) => g.side,
             Self::Channel(g) => g.width,
         }
@@ -816,7 +898,7 @@ impl Case {
 
     /// The depth the resolution is counted across and the EOS's `H`, m.
     pub fn reference_depth(&self) -> f64 {
-        self.geometry.reference_depth()
+        self.geometry.reference_depth(&self.fluid_blocks)
     }
 
     /// Initial particle spacing `dx = reference_depth / particles_per_depth`, m.

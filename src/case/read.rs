@@ -12,7 +12,7 @@
 //! only the sentence, and "did you mean" needs both.
 
 use super::{
-    Case, CaseError, Channel, DamBreak, Film, GeometryKind, Hydrostatic, Origin, Position,
+    Case, CaseError, Channel, DamBreak, Film, GeometryKind, Hydrostatic, Origin, Position, Tank,
 };
 use serde::de::value::{MapDeserializer, SeqDeserializer};
 use serde::de::{self, Deserializer, Expected, IntoDeserializer, Unexpected, Visitor};
@@ -129,6 +129,7 @@ fn check_geometry(kind: GeometryKind, merged: &Table) -> Result<(), Located> {
     let checked = match kind {
         GeometryKind::DamBreak => deserialize::<DamBreak>(geometry, at).map(drop),
         GeometryKind::Hydrostatic => deserialize::<Hydrostatic>(geometry, at).map(drop),
+        GeometryKind::Tank => deserialize::<Tank>(geometry, at).map(drop),
         GeometryKind::Film => deserialize::<Film>(geometry, at).map(drop),
         GeometryKind::Channel => deserialize::<Channel>(geometry, at).map(drop),
     };

@@ -222,6 +222,10 @@ impl Case {
         };
         // Room above the scale for the products the pair terms form with it.
         let room = max * 1e-6;
+        if let Some(primitives) = crate::primitives::Primitives::of(self) {
+            primitives.check()?;
+        }
+
         let rho0 = self.fluid.density;
         if rho0 * rho0 > room {
             return Err(CaseError::invalid(
@@ -296,13 +300,138 @@ impl Case {
         Ok(())
     }
 
+    /// Each `[[fluid_block]]` and `[[wall_box]]` on its own: a name, corners of the
+    /// case's dimension, a velocity or a motion table of the right shape. How they
+    /// sit in the tank and against each other is [`crate::primitives::Primitives::check`]'s.
+    fn validate_boxes(&self) -> Result<(), CaseError> {
+        let d = self.dimension;
+        let any = !self.fluid_blocks.is_empty() || !self.wall_boxes.is_empty();
+        if any && self.geometry.is_shear_flow() {
+            let key = if self.fluid_blocks.is_empty() {
+                "wall_box"
+            } else {
+                "fluid_block"
+            };
+            return Err(CaseError::invalid(
+                key,
+                format!(
+                    "geometry.kind = \"{}\" is a periodic cell and takes no blocks or \
+                     boxes; use \"tank\" (or \"dam_break\", \"hydrostatic\")",
+                    self.geometry.kind()
+                ),
+            ));
+        }
+        let form = if d == 3 { "[x, y, z]" } else { "[x, y]" };
+        let corner = |key: String, values: &[f64]| {
+            if values.len() != d || values.iter().any(|v| !v.is_finite()) {
+                return Err(CaseError::invalid(
+                    key,
+                    format!("takes {form} in m, finite, in {d}-D (got {values:?})"),
+                ));
+            }
+            Ok(())
+        };
+        let named = |key: String, name: &str, earlier: Vec<&str>| {
+            let name = name.trim();
+            if name.is_empty() {
+                return Err(CaseError::invalid(key, "must not be empty"));
+            }
+            if earlier.iter().any(|n| n.trim() == name) {
+                return Err(CaseError::invalid(
+                    key,
+                    format!("`{name}` names another one already; each needs its own"),
+                ));
+            }
+            Ok(())
+        };
+        for (i, b) in self.fluid_blocks.iter().enumerate() {
+            let key = |field: &str| format!("fluid_block[{i}].{field}");
+            named(
+                key("name"),
+                &b.name,
+                self.fluid_blocks[..i]
+                    .iter()
+                    .map(|b| b.name.as_str())
+                    .collect(),
+            )?;
+            corner(key("lo"), &b.lo)?;
+            corner(key("hi"), &b.hi)?;
+        }
+        for (i, w) in self.wall_boxes.iter().enumerate() {
+            let key = |field: &str| format!("wall_box[{i}].{field}");
+            named(
+                key("name"),
+                &w.name,
+                self.wall_boxes[..i]
+                    .iter()
+                    .map(|w| w.name.as_str())
+                    .collect(),
+            )?;
+            if w.name.trim() == "gate" && matches!(self.geometry, Geometry::DamBreak(_)) {
+                return Err(CaseError::invalid(
+                    key("name"),
+                    "`gate` names the dam break's own gate; give this box another name",
+                ));
+            }
+            corner(key("lo"), &w.lo)?;
+            corner(key("hi"), &w.hi)?;
+            if let Some(v) = &w.velocity {
+                corner(key("velocity"), v).map_err(|_| {
+                    CaseError::invalid(
+                        key("velocity"),
+                        format!("takes one component per axis in m/s, finite (got {v:?})"),
+                    )
+                })?;
+            }
+            if let Some(rows) = &w.motion {
+                if w.velocity.is_some() {
+                    return Err(CaseError::invalid(
+                        key("motion"),
+                        "is given with velocity: give a constant velocity or a motion \
+                         table, not both",
+                    ));
+                }
+                let row_form = if d == 3 {
+                    "[t, vx, vy, vz]"
+                } else {
+                    "[t, vx, vy]"
+                };
+                if rows.is_empty() {
+                    return Err(CaseError::invalid(
+                        key("motion"),
+                        format!("needs at least one row {row_form}"),
+                    ));
+                }
+                for (r, row) in rows.iter().enumerate() {
+                    let bad = row.len() != d + 1
+                        || row.iter().any(|v| !v.is_finite())
+                        || row[0] < 0.0
+                        || (r > 0 && rows[r - 1].first().is_some_and(|&t| row[0] <= t));
+                    if bad {
+                        return Err(CaseError::invalid(
+                            format!("wall_box[{i}].motion[{r}]"),
+                            format!(
+                                "must be {row_form} (s, m/s), finite, t >= 0 and each t \
+                                 after the row before's (got {row:?})"
+                            ),
+                        ));
+                    }
+                }
+            }
+            if let Some(t) = w.remove_at {
+                non_negative(&key("remove_at"), t)?;
+            }
+        }
+        Ok(())
+    }
+
     fn validate_geometry(&self) -> Result<(), CaseError> {
         let tank_length = self.geometry.tank_length();
         let tank_height = self.geometry.tank_height();
         match &self.geometry {
             Geometry::Film(g) => positive("geometry.side", g.side)?,
             Geometry::Channel(g) => positive("geometry.width", g.width)?,
-            Geometry::DamBreak(_) | Geometry::Hydrostatic(_) => {
+            Geometry::DamBreak(_) | Geometry::Hydrostatic(_) | Geometry::Tank(_) => {
                 positive("geometry.tank_length", tank_length)?;
                 positive("geometry.tank_height", tank_height)?;
                 // Unused in 2-D, but a wrong width in a file meant for 3-D should not
@@ -343,6 +472,18 @@ impl Case {
                     format_args!("in (0, geometry.tank_height = {tank_height})"),
                 )?;
             }
+            Geometry::Tank(g) => {
+                if self.fluid_blocks.is_empty() {
+                    return Err(CaseError::invalid(
+                        "fluid_block",
+                        "geometry.kind = \"tank\" needs at least one [[fluid_block]] of \
+                         water (name, lo, hi)",
+                    ));
+                }
+                if let Some(depth) = g.depth {
+                    positive("geometry.depth", depth)?;
+                }
+            }
             Geometry::Film(g) => {
                 non_negative("geometry.body_force", g.body_force)?;
             }
@@ -351,6 +492,7 @@ impl Case {
                 non_negative("geometry.lid_speed", g.lid_speed)?;
             }
         }
+        self.validate_boxes()?;
         if self.geometry.is_shear_flow() && self.fluid.gravity != 0.0 {
             return Err(CaseError::invalid(
                 "fluid.gravity",

@@ -73,6 +73,28 @@ impl Estimate {
                 g.tank_length * g.depth * width,
                 tank_shell(g.tank_length, g.tank_height, g.tank_width, d, layers),
             ),
+            Geometry::Tank(g) => {
+                let blocks: f64 = case
+                    .fluid_blocks
+                    .iter()
+                    .map(|b| {
+                        let side = |k: usize| match (b.lo.get(k), b.hi.get(k)) {
+                            (Some(lo), Some(hi)) => (hi - lo).max(0.0),
+                            _ => 1.0,
+                        };
+                        side(0) * side(1) * if d == 1 { side(2) } else { 1.0 }
+                    })
+                    .sum();
+                let lid = if g.closed {
+                    layers * g.tank_length * width
+                } else {
+                    0.0
+                };
+                (
+                    blocks,
+                    tank_shell(g.tank_length, g.tank_height, g.tank_width, d, layers) + lid,
+                )
+            }
             Geometry::Film(g) => (g.side * g.side * width, 2.0 * layers * g.side * width),
             Geometry::Channel(g) => (g.width * g.width * width, 2.0 * layers * g.width * width),
         };

@@ -2,7 +2,9 @@
 //! (`DIR/NAME.json`, `DIR/NAME.md`).
 
 use clap::{Parser, Subcommand};
-use sphlab_verification::{channel, dam_break, energy, film, hydrostatic, perf, precision, report};
+use sphlab_verification::{
+    channel, dam_break, energy, film, hydrostatic, lobovsky, perf, precision, report,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -83,6 +85,23 @@ enum Study {
         threads: usize,
         /// Extra case overrides KEY=VALUE applied to every run, e.g.
         /// artificial_viscosity.alpha=1.0.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// The dam break against a wall of Lobovsky et al. (2014), H = 300 mm, 2-D: the
+    /// first impact's peaks on the far wall's sensors and the water levels H1-H4
+    /// against the measurements (coarse: about 25 s on 2 cores).
+    Lobovsky {
+        /// Output folder for lobovsky.json, lobovsky.md, lobovsky.png and runs/.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+        /// Resolution preset: coarse | medium | fine.
+        #[arg(long, default_value = "coarse")]
+        preset: String,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Extra case overrides KEY=VALUE, e.g. boundary=dbc.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -198,6 +217,32 @@ fn dam_break_study(plan: &dam_break::Plan, out: &std::path::Path) -> ExitCode {
     finish(out, "dam_break", &r, &dam_break::markdown(&r, &pictures))
 }
 
+fn lobovsky_study(out: &std::path::Path, preset: &str, threads: usize, set: &[String]) -> ExitCode {
+    let mut sets = vec![("resolution.preset".to_owned(), preset.to_owned())];
+    for s in set {
+        match sphlab::case::parse_set(s) {
+            Ok(kv) => sets.push(kv),
+            Err(e) => return fail(&e, e.exit_code()),
+        }
+    }
+    progress("lobovsky");
+    let data = lobovsky::data_dir();
+    let r = match lobovsky::study(&sets, threads, &data, out) {
+        Ok(r) => r,
+        Err(lobovsky::LobovskyError::Run(e)) => return failed(&e),
+        Err(lobovsky::LobovskyError::Case(e)) => return fail(&e, e.exit_code()),
+        Err(e) => return fail(&e, 1),
+    };
+    let plot = match lobovsky::plot(&r, &data, &out.join("lobovsky.png")) {
+        Ok(()) => Some("lobovsky.png"),
+        Err(e) => {
+            eprintln!("verify: warning: {e}");
+            None
+        }
+    };
+    finish(out, "lobovsky", &r, &lobovsky::markdown(&r, plot))
+}
+
 fn precision_study(out: &std::path::Path) -> ExitCode {
     match precision::study(0, progress) {
         Ok(r) => finish(out, "precision", &r, &precision::markdown(&r)),
@@ -216,6 +261,12 @@ fn main() -> ExitCode {
         Study::Channel { out, threads } => channel_study(&out, threads),
         Study::Energy { full, out } => energy_study(full, &out),
         Study::Precision { out } => precision_study(&out),
+        Study::Lobovsky {
+            out,
+            preset,
+            threads,
+            set,
+        } => lobovsky_study(&out, &preset, threads, &set),
         Study::DamBreak {
             experiment_dir,
             out,
