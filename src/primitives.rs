@@ -33,6 +33,8 @@ pub struct TankShape {
     pub width: f64,
     /// A lid at the top.
     pub closed: bool,
+    /// The length, height and width the case gave, before rounding \[m\].
+    pub given: [f64; 3],
 }
 
 /// A box of water at rest.
@@ -105,6 +107,7 @@ impl Primitives {
             height: g.tank_height(),
             width: snap(g.tank_width()),
             closed: matches!(g, Geometry::Tank(t) if t.closed),
+            given: [g.tank_length(), g.tank_height(), g.tank_width()],
         };
         let preset = |name: &str, lo: [f64; 3], hi: [f64; 3]| Block {
             name: name.to_owned(),
@@ -184,9 +187,12 @@ impl Primitives {
         })
     }
 
-    /// The inside of the tank along axis `k` \[m\] (up to the wall height along y).
+    /// The inside of the tank along axis `k` \[m\] (up to the wall height along y): the
+    /// larger of the given and the rounded extent, so that a block may reach the
+    /// walls the case wrote (it is filled within the rounded tank).
     fn inside(&self, k: usize) -> f64 {
-        [self.tank.length, self.tank.height, self.tank.width][k]
+        let rounded = [self.tank.length, self.tank.height, self.tank.width][k];
+        rounded.max(self.tank.given[k])
     }
 
     /// Refuses what cannot be laid: a block of zero size, one that holds no lattice
@@ -241,9 +247,8 @@ impl Primitives {
                         &b.key,
                         format!(
                             "{it} reaches outside the tank: along {} it spans [{}, {}] m, \
-                             the tank's inside [0, {top}] m (the length and width rounded \
-                             to whole particle spacings, dx = {})",
-                            axis, b.lo[k], b.hi[k], self.dx
+                             the tank's inside [0, {top}] m",
+                            axis, b.lo[k], b.hi[k]
                         ),
                     ));
                 }

@@ -20,6 +20,13 @@
 //!   spacing above the tank floor, where the floor's own colour begins; a line with
 //!   less water than that reads the floor's height (dry).
 //!
+//! - **`front`** above the height `y`: the largest x reached by the water whose
+//!   centres lie at or above `y`: the largest `x_j` of such a fluid particle plus half
+//!   its own width `(m_j/ρ_j)^(1/D) / 2` (a particle stands for the water up to half a
+//!   spacing ahead of its centre). On a dry bed `y = 0` follows the tip, however thin;
+//!   over a wet bed a `y` above the undisturbed layer follows the bore. Particles that
+//!   have left the tank are not counted; with no water above `y` it reads 0.
+//!
 //! Each sample costs one sweep over the particles per probe; four probes at the
 //! default interval cost well under 1 % of a dam-break run.
 
@@ -41,7 +48,26 @@ pub fn measure<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             let z = probe.at.get(1).copied().unwrap_or(0.0);
             water_level_at(s, case, probe.at[0], z)
         }
+        ProbeKind::Front => front_above(s, probe.at[0]),
     }
+}
+
+/// The x of the water's leading edge above height `y` \[m\] (see the module docs).
+pub fn front_above<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    y: f64,
+) -> f64 {
+    let p = &s.particles;
+    (0..p.n_fluid)
+        .filter(|&j| !p.leaked[j] && p.x[j][1].to_f64() >= y)
+        .map(|j| {
+            let width = (p.m[j] / p.rho[j]).to_f64().powf(1.0 / D as f64);
+            p.x[j][0].to_f64() + 0.5 * width
+        })
+        .fold(None, |best: Option<f64>, x| {
+            Some(best.map_or(x, |b| b.max(x)))
+        })
+        .unwrap_or(0.0)
 }
 
 /// The point `at` as a vector (missing coordinates 0).

@@ -68,7 +68,8 @@ pub struct Facts {
     /// Whether free-surface detection is on.
     pub detects_surface: bool,
     /// Per particle in storage order at the start: whether it is a boundary particle
-    /// (boundary particles never move in the store, so this holds for the whole run).
+    /// (boundary particles never move in the store, so this holds until a wall leaves
+    /// the run and takes its particles out).
     pub is_boundary: Vec<bool>,
 }
 

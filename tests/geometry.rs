@@ -339,6 +339,18 @@ fn a_gate_removed_at_the_start_releases_the_column_without_leaks() {
         .map(|i| solver.particles.x[i][0])
         .fold(f64::MIN, f64::max);
     assert!(front > 0.25, "front at {front} m");
+    // The `front` probe follows the tip: half a spacing ahead of the last centre.
+    let dx = case.spacing();
+    let probe = sphlab::probe::front_above(&solver, 0.0);
+    assert!(
+        (probe - front - 0.5 * dx).abs() < 0.05 * dx,
+        "front probe {probe} m, last centre {front} m, dx = {dx} m"
+    );
+    assert_eq!(
+        sphlab::probe::front_above(&solver, 0.2),
+        0.0,
+        "no water 0.2 m up"
+    );
     // No work was done on the fluid by the removal: the budget stays balanced.
     let e1 = solver.energy();
     let drift = (e1.total() - e0.total()).abs() / e0.potential.abs().max(1e-12);

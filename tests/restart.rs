@@ -330,3 +330,45 @@ fn every_shipped_case_reads_back_from_its_toml() {
         assert_eq!(back, case, "{}", case.name);
     }
 }
+
+/// A tank of boxes: a gate that leaves the run at 0.01 s and a paddle on a motion
+/// table; stopped before the removal, and after it.
+#[test]
+fn a_resume_across_a_wall_removal_and_a_motion_table_is_bitwise() {
+    let text = r#"
+name = "boxes"
+[geometry]
+kind = "tank"
+tank_length = 0.6
+tank_height = 0.3
+[resolution]
+particles_per_depth = 16
+[time]
+end = 0.03
+[output]
+frame_interval = 0.01
+snapshots = [0.02]
+[[fluid_block]]
+name = "column"
+lo = [0.0, 0.0]
+hi = [0.15, 0.15]
+[[wall_box]]
+name = "gate"
+lo = [0.1546875, 0.0]
+hi = [0.1546875, 0.3]
+velocity = [0.0, 0.5]
+remove_at = 0.01
+[[wall_box]]
+name = "paddle"
+lo = [0.45, 0.0]
+hi = [0.5, 0.05]
+motion = [[0.0, 0.0, 0.0], [0.02, -0.5, 0.0], [0.03, 0.0, 0.0]]
+[[probe]]
+name = "tip"
+kind = "front"
+at = [0.0]
+"#;
+    let case = Case::from_toml_str(text).expect("valid case");
+    assert_resume_is_bitwise("removal-before", &case, 0.005);
+    assert_resume_is_bitwise("removal-after", &case, 0.015);
+}

@@ -84,7 +84,11 @@ mod tests {
             removed: false,
         };
         assert_eq!(m.velocity(0.0), [0.0, 1.0, 0.0]);
-        assert_eq!(m.velocity(0.2), [1.0, 2.0, 0.0]);
+        let mid = m.velocity(0.2);
+        assert!(
+            (mid[0] - 1.0).abs() < 1e-12 && (mid[1] - 2.0).abs() < 1e-12,
+            "{mid:?}"
+        );
         assert_eq!(m.velocity(0.3), [2.0, 3.0, 0.0]);
         assert_eq!(m.velocity(9.0), [2.0, 3.0, 0.0]);
         assert!(m.varies());

@@ -450,6 +450,9 @@ names! {
         /// The height of the free surface over a vertical line \[m\] (`at = [x]`,
         /// `[x, z]` in 3-D).
         WaterLevel => "water_level",
+        /// The x of the water's leading edge above a height \[m\] (`at = [y]`; on a
+        /// dry bed `[0]`, the tip).
+        Front => "front",
     }
 }
 

@@ -350,6 +350,23 @@ fn film_defaults_are_the_papers_set_up() {
 fn an_empty_file_of_each_kind_is_its_defaults() {
     for &kind in GeometryKind::ALL {
         let text = format!("[geometry]\nkind = \"{kind}\"\n");
+        if kind == GeometryKind::Tank {
+            // A tank of the case's own holds no water until the case gives some.
+            let err = Case::from_toml_str(&text).unwrap_err();
+            assert!(err.to_string().contains("[[fluid_block]]"), "{err}");
+            let block = "[[fluid_block]]\nname = \"w\"\nlo = [0.0, 0.0]\nhi = [0.5, 0.25]\n";
+            let mut expected = Case::defaults(kind);
+            expected.fluid_blocks = vec![super::FluidBlock {
+                name: "w".into(),
+                lo: vec![0.0, 0.0],
+                hi: vec![0.5, 0.25],
+            }];
+            assert_eq!(
+                Case::from_toml_str(&format!("{text}{block}")).unwrap(),
+                expected
+            );
+            continue;
+        }
         assert_eq!(Case::from_toml_str(&text).unwrap(), Case::defaults(kind));
     }
     assert_eq!(

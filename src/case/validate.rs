@@ -195,6 +195,7 @@ impl Case {
                 (ProbeKind::Pressure, _) => (2, "[x, y]"),
                 (ProbeKind::WaterLevel, 3) => (2, "[x, z]"),
                 (ProbeKind::WaterLevel, _) => (1, "[x]"),
+                (ProbeKind::Front, _) => (1, "[y]"),
             };
             if p.at.len() != len || p.at.iter().any(|c| !c.is_finite()) {
                 return Err(CaseError::invalid(

@@ -406,6 +406,7 @@ fn plot_probes(csv: &Path, png: &Path, probes: &[crate::case::Probe]) -> Result<
     for (kind, y_label) in [
         (ProbeKind::Pressure, "pressure [Pa]"),
         (ProbeKind::WaterLevel, "water level [m]"),
+        (ProbeKind::Front, "front x [m]"),
     ] {
         let series: Vec<Series> = probes
             .iter()
@@ -669,7 +670,9 @@ pub struct Snapshots {
     next: usize,
     style: crate::output::PictureStyle,
     title: String,
-    is_boundary: Vec<bool>,
+    /// Fluid particles, first in every frame (walls that leave the run shorten the
+    /// frames, never this).
+    n_fluid: usize,
     /// The pictures written, relative to the output folder.
     pub pictures: Vec<String>,
 }
@@ -699,7 +702,7 @@ impl Snapshots {
             } else {
                 format!("{}: t = {{t}} s", case.name)
             },
-            is_boundary: facts.is_boundary.clone(),
+            n_fluid: facts.fluid_particles,
             pictures: Vec::new(),
         }
     }
@@ -745,12 +748,9 @@ impl Observer for Snapshots {
             title: self.title.replace("{t}", &format!("{t:.3}")),
             ..self.style.clone()
         };
-        crate::output::render_particles(
-            &self.out.join(&name),
-            view.frame(),
-            &self.is_boundary,
-            &style,
-        )?;
+        let frame = view.frame();
+        let is_boundary: Vec<bool> = (0..frame.len()).map(|i| i >= self.n_fluid).collect();
+        crate::output::render_particles(&self.out.join(&name), frame, &is_boundary, &style)?;
         self.pictures.push(name);
         Ok(())
     }

@@ -30,6 +30,8 @@ pub mod order;
 pub mod perf;
 pub mod precision;
 pub mod report;
+pub mod series;
+pub mod spheric2;
 
 /// The shipped wet-bed dam break without output files, with `settings` and then
 /// `overrides` applied (`--set`-style `KEY`, `VALUE` pairs, later ones win).

@@ -15,6 +15,7 @@
 //! Goals (issue: within the experiments' spread): sensor 2 `in_band`, sensor 1's
 //! peak within event 5's spread, water levels' mean error ≤ 0.03.
 
+use crate::series::{self, at, peak, read_csv, FileError};
 use serde::Serialize;
 use sphlab::case::{Case, CaseError};
 use sphlab::output::chart::{stacked_charts, Chart, Mark, Series};
@@ -60,14 +61,9 @@ pub enum LobovskyError {
     /// The case with the study's overrides is invalid.
     #[error(transparent)]
     Case(#[from] CaseError),
-    /// A data or output file could not be read or is malformed.
-    #[error("{path}: {why}")]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        why: String,
-    },
+    /// A data or output file could not be read or is malformed, or a plot not drawn.
+    #[error(transparent)]
+    File(#[from] FileError),
 }
 
 /// One pressure sensor.
@@ -124,51 +120,6 @@ pub struct LobovskyReport {
     pub series: Vec<(String, Vec<(f64, f64)>)>,
 }
 
-/// Reads a CSV of numbers with one header line.
-fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), LobovskyError> {
-    let bad = |why: String| LobovskyError::File {
-        path: path.to_owned(),
-        why,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .ok_or_else(|| bad("empty file".into()))?
-        .split(',')
-        .map(|s| s.trim().to_owned())
-        .collect::<Vec<_>>();
-    let mut rows = Vec::new();
-    for (n, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let row: Result<Vec<f64>, _> = line.split(',').map(|v| v.trim().parse::<f64>()).collect();
-        rows.push(row.map_err(|e| bad(format!("line {}: {e}", n + 2)))?);
-    }
-    Ok((header, rows))
-}
-
-/// The largest value of `(T, value)` points with T ≤ `end`, and its T.
-fn peak(points: &[(f64, f64)], end: f64) -> (f64, f64) {
-    points
-        .iter()
-        .filter(|p| p.0 <= end)
-        .fold(
-            (f64::MIN, 0.0),
-            |best, &(t, v)| if v > best.0 { (v, t) } else { best },
-        )
-}
-
-/// `series` at time `t` by linear interpolation (held at its ends).
-fn at(series: &[(f64, f64)], t: f64) -> f64 {
-    match series.iter().position(|p| p.0 >= t) {
-        None => series.last().map_or(f64::NAN, |p| p.1),
-        Some(0) => series[0].1,
-        Some(k) => {
-            let (a, b) = (series[k - 1], series[k]);
-            a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0)
-        }
-    }
-}
-
 /// Runs the case with `overrides` (e.g. `resolution.preset=medium`) into
 /// `out/runs/lobovsky`, and compares it with the measurements in `data`.
 ///
@@ -196,17 +147,11 @@ pub fn study(
     let (header, rows) = read_csv(&run_dir.join("probes.csv"))?;
     let scale_t = (case.fluid.gravity / H).sqrt();
     let rho_g_h = case.fluid.density * case.fluid.gravity * H;
+    let probes = run_dir.join("probes.csv");
     let column = |name: &str, scale: f64| -> Result<Vec<(f64, f64)>, LobovskyError> {
-        let k = header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| LobovskyError::File {
-                path: run_dir.join("probes.csv"),
-                why: format!("no column {name}"),
-            })?;
-        Ok(rows
-            .iter()
-            .map(|r| (r[0] * scale_t, r[k] / scale))
+        Ok(series::column(&probes, &header, &rows, name)?
+            .into_iter()
+            .map(|(t, v)| (t * scale_t, v / scale))
             .collect())
     };
     let two = |path: &Path| -> Result<Vec<(f64, f64)>, LobovskyError> {
@@ -346,9 +291,12 @@ pub fn plot(r: &LobovskyReport, data: &Path, path: &Path) -> Result<(), Lobovsky
         },
         levels,
     ));
-    stacked_charts(path, &charts).map_err(|e| LobovskyError::File {
-        path: path.to_owned(),
-        why: e.to_string(),
+    stacked_charts(path, &charts).map_err(|e| {
+        FileError {
+            path: path.to_owned(),
+            why: e.to_string(),
+        }
+        .into()
     })
 }
 

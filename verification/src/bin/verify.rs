@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use sphlab_verification::{
-    channel, dam_break, energy, film, hydrostatic, lobovsky, perf, precision, report,
+    channel, dam_break, energy, film, hydrostatic, lobovsky, perf, precision, report, spheric2,
 };
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -102,6 +102,23 @@ enum Study {
         #[arg(long, default_value_t = 0)]
         threads: usize,
         /// Extra case overrides KEY=VALUE, e.g. boundary=dbc.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// SPHERIC Test 2 (Kleefsman et al. 2005), the 3-D dam break hitting a box: the
+    /// pressures P1-P8 and water heights H1-H4 against the measurements over 0-2 s
+    /// (coarse, 14 particles across the column: 8 347 steps of 32 754 particles).
+    Spheric2 {
+        /// Output folder for spheric2.json, spheric2.md, spheric2.png and runs/.
+        #[arg(long, default_value = "verification-output")]
+        out: PathBuf,
+        /// coarse (14 particles across the 0.55 m column) | medium (20).
+        #[arg(long, default_value = "coarse")]
+        preset: String,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Extra case overrides KEY=VALUE, e.g. time.end=0.5.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -243,6 +260,32 @@ fn lobovsky_study(out: &std::path::Path, preset: &str, threads: usize, set: &[St
     finish(out, "lobovsky", &r, &lobovsky::markdown(&r, plot))
 }
 
+fn spheric2_study(out: &std::path::Path, preset: &str, threads: usize, set: &[String]) -> ExitCode {
+    let mut sets = Vec::new();
+    for s in set {
+        match sphlab::case::parse_set(s) {
+            Ok(kv) => sets.push(kv),
+            Err(e) => return fail(&e, e.exit_code()),
+        }
+    }
+    progress("spheric2");
+    let r = match spheric2::study(preset, &sets, threads, &spheric2::data_dir(), out) {
+        Ok(r) => r,
+        Err(spheric2::Spheric2Error::Run(e)) => return failed(&e),
+        Err(spheric2::Spheric2Error::Case(e)) => return fail(&e, e.exit_code()),
+        Err(e @ spheric2::Spheric2Error::Preset(_)) => return fail(&e, 2),
+        Err(e) => return fail(&e, 1),
+    };
+    let plot = match spheric2::plot(&r, &out.join("spheric2.png")) {
+        Ok(()) => Some("spheric2.png"),
+        Err(e) => {
+            eprintln!("verify: warning: {e}");
+            None
+        }
+    };
+    finish(out, "spheric2", &r, &spheric2::markdown(&r, plot))
+}
+
 fn precision_study(out: &std::path::Path) -> ExitCode {
     match precision::study(0, progress) {
         Ok(r) => finish(out, "precision", &r, &precision::markdown(&r)),
@@ -261,6 +304,12 @@ fn main() -> ExitCode {
         Study::Channel { out, threads } => channel_study(&out, threads),
         Study::Energy { full, out } => energy_study(full, &out),
         Study::Precision { out } => precision_study(&out),
+        Study::Spheric2 {
+            out,
+            preset,
+            threads,
+            set,
+        } => spheric2_study(&out, &preset, threads, &set),
         Study::Lobovsky {
             out,
             preset,
