@@ -43,10 +43,9 @@ fn water_levels_until_the_impact_meet_the_goal() {
 }
 
 /// The goals at the shipped (coarse) resolution over T <= 6. Known
-/// shortfalls: sensor 2's first peak (2.41 rho g H) lies above the repetitions'
-/// 2.5-97.5 % band of peaks (1.77-2.03) and comes at T = 2.79 instead of 2.44-2.64,
-/// because the thin tip that strikes first is all surface particles, whose pressure
-/// the surface treatment sets to 0; H4's mean error is 0.041 (goal 0.03). Run with
+/// shortfalls: sensor 2's first peak (19.9 rho g H, an acoustic spike: there is no
+/// density diffusion) lies far above the repetitions' 2.5-97.5 % band of peaks
+/// (1.77-2.03); H4's mean error is 0.042 (goal 0.03). Run with
 /// `cargo test --release -p sphlab-verification -- --ignored`, or `verify lobovsky`.
 #[test]
 #[ignore = "known shortfall: sensor 2 out of band, H4 above 0.03 (see the comment)"]
