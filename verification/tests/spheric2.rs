@@ -42,7 +42,7 @@ fn the_reservoir_drains_as_measured_and_the_front_reaches_the_box() {
 }
 
 /// The goals at the study's coarse resolution (14 particles across the
-/// column; about 4 minutes on 2 cores). Known shortfalls: H2's and H4's mean errors
+/// column; 1.5 minutes on 2 cores). Known shortfalls: H2's and H4's mean errors
 /// are 3.0 and 2.9 cm (goal 1 cm; the reservoir drains too slowly without the
 /// surface treatment, which the shipped case leaves off), P1's first peak is 4 times
 /// the measured one (an acoustic spike: no density diffusion) and 0.09 s late (goals

@@ -107,7 +107,7 @@ enum Study {
     },
     /// SPHERIC Test 2 (Kleefsman et al. 2005), the 3-D dam break hitting a box: the
     /// pressures P1-P8 and water heights H1-H4 against the measurements over 0-2 s
-    /// (coarse, 14 particles across the column: about 4 min on 2 cores).
+    /// (coarse, 14 particles across the column: 1.5 min on 2 cores; medium 6 min).
     Spheric2 {
         /// Output folder for spheric2.json, spheric2.md, spheric2.png and runs/.
         #[arg(long, default_value = "verification-output")]
