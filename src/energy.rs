@@ -159,6 +159,14 @@ pub struct WallPair<T: Real, const D: usize> {
     pub v_wall: Vector<T, D>,
 }
 
+impl<T: Real, const D: usize> WallPair<T, D> {
+    /// The acceleration the pair gives `i`: `−pressure + viscous + wall_force`.
+    #[inline(always)]
+    pub fn acceleration(&self) -> Vector<T, D> {
+        self.viscous - self.pressure + self.wall_force
+    }
+}
+
 impl<T: Real> WallPower<T> {
     /// Adds one fluid–wall pair: the power of all its forces at the wall's velocity,
     /// the wall's half of the heating (the fluid keeps the other half in `du/dt`),

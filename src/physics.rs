@@ -60,6 +60,42 @@ pub struct Physics<T: Real, const D: usize> {
     pub walls: WallParams<T>,
     /// Density-diffusion parameters ([`crate::diffusion`]).
     pub diffusion: DiffusionParams<T>,
+    /// The wall bodies whose force from the fluid pass B sums (force probes).
+    #[serde(default)]
+    pub forces: ForceBodies,
+}
+
+/// How many wall bodies force probes may watch in one run.
+pub const MAX_FORCE_BODIES: usize = 4;
+
+/// The wall bodies whose force from the fluid pass B sums, by wall index, in
+/// slots `0..count` ([`ChunkSums::forces`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ForceBodies {
+    /// The walls' indices.
+    pub walls: [u16; MAX_FORCE_BODIES],
+    /// How many slots are in use.
+    pub count: usize,
+}
+
+impl ForceBodies {
+    /// The slot of wall `wall`, if it is watched.
+    #[inline(always)]
+    pub fn slot(&self, wall: u16) -> Option<usize> {
+        self.walls[..self.count].iter().position(|&w| w == wall)
+    }
+
+    /// Watches wall `wall` (once), returning its slot; `None` when every slot is taken.
+    pub fn watch(&mut self, wall: u16) -> Option<usize> {
+        if let Some(s) = self.slot(wall) {
+            return Some(s);
+        }
+        (self.count < MAX_FORCE_BODIES).then(|| {
+            self.walls[self.count] = wall;
+            self.count += 1;
+            self.count - 1
+        })
+    }
 }
 
 impl<T: Real, const D: usize> Physics<T, D> {
@@ -89,6 +125,7 @@ impl<T: Real, const D: usize> Physics<T, D> {
                 beta_max: T::lit(1.5),
             },
             diffusion: DiffusionParams::default(),
+            forces: ForceBodies::default(),
         }
     }
 }
@@ -809,7 +846,7 @@ pub fn momentum_and_heating<T, const D: usize, K, B, V>(
                         i,
                         list.split(k),
                     );
-                    chunk.add_fluid(f, i, &a, &heat.walls);
+                    chunk.add_fluid(f, i, &a, &heat, phys.forces.count);
                     (a, heat.du)
                 } else {
                     chunk.bounds.add_boundary(f, i);
@@ -865,7 +902,7 @@ pub fn continuity_momentum_and_heating<T, const D: usize, K, B, V, Dd>(
                 (*drho_i, *dv_i, *du_i) = if i < f.n_fluid {
                     let (a, heat, d) =
                         pass_b_particle::<T, D, K, B, V, Dd, true>(wide, f, phys, i, list.split(k));
-                    chunk.add_fluid(f, i, &a, &heat.walls);
+                    chunk.add_fluid(f, i, &a, &heat, phys.forces.count);
                     (d, a, heat.du)
                 } else {
                     // Pass A reads of `V` only whether it needs the strain rate, so
@@ -947,6 +984,11 @@ pub struct ChunkSums<T> {
     /// moving, exchange and Lennard-Jones. The implicit viscosity step adds its own
     /// terms to them.
     pub wall_rate: [f64; 3],
+    /// The force of the chunk's fluid particles on each watched wall body
+    /// ([`ForceBodies`]), `−Σ_i m_i Σ_B a_iB` over its particles `B`, in particle
+    /// order \[N; N/m in 2-D\] (x, y, z; zero past the dimension).
+    #[serde(default)]
+    pub forces: [[f64; 3]; MAX_FORCE_BODIES],
 }
 
 impl<T: Real> Default for ChunkSums<T> {
@@ -955,31 +997,42 @@ impl<T: Real> Default for ChunkSums<T> {
         Self {
             bounds: StepBounds::default(),
             wall_rate: [0.0; 3],
+            forces: [[0.0; 3]; MAX_FORCE_BODIES],
         }
     }
 }
 
 impl<T: Real> ChunkSums<T> {
-    /// Takes in fluid particle `i` with acceleration `dv` and wall power `power`.
+    /// Takes in fluid particle `i` with acceleration `dv` and what pass B gave its
+    /// wall pairs, `walls` (of `count` watched bodies).
     #[inline(always)]
-    pub fn add_fluid<const D: usize>(
+    fn add_fluid<const D: usize>(
         &mut self,
         f: &Fields<'_, T, D>,
         i: usize,
         dv: &Vector<T, D>,
-        power: &WallPower<T>,
+        walls: &Heating<T, D>,
+        count: usize,
     ) {
         self.bounds.add_fluid(f, i, dv);
-        power.book(f.m[i], &mut self.wall_rate);
+        walls.walls.book(f.m[i], &mut self.wall_rate);
+        let m = f.m[i].to_f64();
+        for (force, a) in self.forces.iter_mut().zip(&walls.forces).take(count) {
+            for (k, a) in a.iter().enumerate() {
+                force[k] -= m * a.to_f64();
+            }
+        }
     }
 }
 
 /// The energy side of one fluid particle's pass-B sum: its heating rate and what
-/// its wall pairs give the walls ([`WallPower`]).
-#[derive(Clone, Copy, Debug, Default)]
-struct Heating<T> {
+/// its wall pairs give the walls ([`WallPower`]); and the acceleration its pairs
+/// with each watched wall body give it ([`ForceBodies`]).
+#[derive(Clone, Copy, Debug)]
+struct Heating<T, const D: usize> {
     du: T,
     walls: WallPower<T>,
+    forces: [Vector<T, D>; MAX_FORCE_BODIES],
 }
 
 /// Pass B's sums for one particle: density rate (fused pass only), acceleration
@@ -1031,6 +1084,7 @@ struct PassB<'a, T: Real, const D: usize, K, B, V, Dd, const CONTINUITY: bool> {
     lanes: [ForceSums<Lanes<T>, D>; 2],
     sums: ForceSums<T, D>,
     walls: WallPower<T>,
+    forces: [Vector<T, D>; MAX_FORCE_BODIES],
     models: PhantomData<(B, V, Dd)>,
 }
 
@@ -1181,7 +1235,7 @@ where
             for (acc, &a) in self.sums.acc.iter_mut().zip(a_wall.iter()) {
                 *acc += a;
             }
-            self.walls.add_pair(&WallPair {
+            let wall_pair = WallPair {
                 pressure: pair.force.pressure.into(),
                 viscous: pair.viscous.into(),
                 wall_force: a_wall,
@@ -1189,7 +1243,11 @@ where
                 viscous_heating: pair.viscous_heating,
                 v_ib: geo.v_ij.into(),
                 v_wall: f.v[j],
-            });
+            };
+            if let Some(slot) = self.phys.forces.slot(f.wall[j]) {
+                self.forces[slot] += wall_pair.acceleration();
+            }
+            self.walls.add_pair(&wall_pair);
         }
     }
 }
@@ -1201,7 +1259,7 @@ simd_copies! {
         phys: &Physics<T, D>,
         i: usize,
         neighbours: (&[u32], usize),
-    ) -> (Vector<T, D>, Heating<T>, T)
+    ) -> (Vector<T, D>, Heating<T, D>, T)
     where [T: Real, K: Kernel, B: BoundaryModel, V: ViscosityOperator, Dd: DensityDiffusion]
     { pass_b_body::<T, D, K, B, V, Dd, CONTINUITY> }
 }
@@ -1216,7 +1274,7 @@ fn pass_b_body<T, const D: usize, K, B, V, Dd, const CONTINUITY: bool>(
     phys: &Physics<T, D>,
     i: usize,
     neighbours: (&[u32], usize),
-) -> (Vector<T, D>, Heating<T>, T)
+) -> (Vector<T, D>, Heating<T, D>, T)
 where
     T: Real,
     K: Kernel,
@@ -1251,6 +1309,7 @@ where
         lanes: [ForceSums::new(); 2],
         sums: ForceSums::new(),
         walls: WallPower::default(),
+        forces: [Vector::zeros(); MAX_FORCE_BODIES],
         models: PhantomData,
     };
     let batched = f.lanes;
@@ -1268,6 +1327,7 @@ where
     let heat = Heating {
         du: sums.du,
         walls: pass.walls,
+        forces: pass.forces,
     };
     (Vector::from(sums.acc) + phys.body_force, heat, sums.drho)
 }

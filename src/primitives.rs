@@ -65,6 +65,29 @@ pub struct Solid {
     pub motion: Motion,
 }
 
+/// The names of the walls of a case, in the order the scene lays them: a tank's own
+/// (`floor`, `wall_x0`, `wall_x1`, in 3-D `wall_z0`, `wall_z1`, then `lid` when
+/// closed) and its solid boxes'; a film's `floor`; a channel's `floor` and `lid`.
+pub fn wall_names(case: &Case) -> Vec<String> {
+    match (&case.geometry, Primitives::of(case)) {
+        (_, Some(p)) => p.wall_names(),
+        (Geometry::Channel(_), None) => vec!["floor".into(), "lid".into()],
+        _ => vec!["floor".into()],
+    }
+}
+
+/// How a dam break's gate moves: `gate_motion`'s table, else up at `gate_speed`;
+/// removed at `gate_remove_at`.
+pub fn gate_motion(d: &crate::case::DamBreak) -> Motion {
+    Motion {
+        remove_at: d.gate_remove_at,
+        ..match &d.gate_motion {
+            Some(rows) => Motion::table_of(rows),
+            None => Motion::constant([0.0, d.gate_speed, 0.0]),
+        }
+    }
+}
+
 impl Solid {
     /// The axis along which the box has zero thickness, if it is a plate.
     pub fn plate_axis(&self, dimension: usize) -> Option<usize> {
@@ -95,6 +118,22 @@ fn corner(values: &[f64]) -> [f64; 3] {
 const AXES: [&str; 3] = ["x", "y", "z"];
 
 impl Primitives {
+    /// The names of its walls, in the order [`Primitives::build`] lays them: the
+    /// tank's, then the solid boxes' (see [`wall_names`]).
+    pub fn wall_names(&self) -> Vec<String> {
+        let mut names = vec!["floor", "wall_x0", "wall_x1"];
+        if self.dimension == 3 {
+            names.extend(["wall_z0", "wall_z1"]);
+        }
+        if self.tank.closed {
+            names.push("lid");
+        }
+        names
+            .into_iter()
+            .map(String::from)
+            .chain(self.solids.iter().map(|s| s.name.clone()))
+            .collect()
+    }
     /// The primitives of a tank case (its preset's, then its own blocks and boxes);
     /// `None` for the periodic cells (film, channel), which are no tanks. Expects
     /// a case whose fields [`Case::validate`] has checked one by one.
@@ -140,7 +179,7 @@ impl Primitives {
                     key: "geometry".to_owned(),
                     lo: [xg, 0.0, -FAR],
                     hi: [xg, tank.height, FAR],
-                    motion: Motion::constant([0.0, d.gate_speed, 0.0]),
+                    motion: gate_motion(d),
                 });
             }
             Geometry::Hydrostatic(h) => {
@@ -162,10 +201,7 @@ impl Primitives {
         }
         for (i, w) in case.wall_boxes.iter().enumerate() {
             let mut motion = match (&w.motion, &w.velocity) {
-                (Some(rows), _) => Motion {
-                    table: rows.iter().map(|r| (r[0], corner(&r[1..]))).collect(),
-                    ..Motion::default()
-                },
+                (Some(rows), _) => Motion::table_of(rows),
                 (None, Some(v)) => Motion::constant(corner(v)),
                 (None, None) => Motion::constant([0.0; 3]),
             };

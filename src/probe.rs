@@ -27,6 +27,18 @@
 //!   over a wet bed a `y` above the undisturbed layer follows the bore. Particles that
 //!   have left the tank are not counted; with no water above `y` it reads 0.
 //!
+//! - **`force`** on a wall body (`body`, a tank wall or a `[[wall_box]]` by name;
+//!   `component` x, y or z): `F = −Σ_i m_i Σ_B a_iB`, the reaction to what the body's
+//!   particles `B` give the fluid particles `i` next to them in pass B: the pressure
+//!   and artificial-viscosity pair force, the explicit viscous term and the wall
+//!   model's own force (Lennard-Jones for Monaghan walls), in N (N per metre of
+//!   depth in 2-D). It is the force the step just taken was integrated with (its
+//!   rates are evaluated once, at the step's start, `t − Δt`), summed in particle
+//!   order. Walls without
+//!   particles (`reflective`) have no pairs and are refused; with `viscous_step =
+//!   "implicit"` the viscous part is left out (the solve does not split it by wall).
+//!   A resting tank's floor reads the water's weight, `−M g` (see `tests/probes.rs`).
+//!
 //! Each sample costs one sweep over the particles per probe; four probes at the
 //! default interval cost well under 1 % of a dam-break run.
 
@@ -49,7 +61,26 @@ pub fn measure<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
             water_level_at(s, case, probe.at[0], z)
         }
         ProbeKind::Front => front_above(s, probe.at[0]),
+        ProbeKind::Force => force_on(s, case, probe),
     }
+}
+
+/// One component of the fluid's force on a probe's wall body (see the module
+/// docs) \[N; N/m in 2-D\]: 0 when the body is not watched (the solver was built
+/// without the case's probes).
+pub fn force_on<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
+    s: &Solver<T, D, K, B>,
+    case: &Case,
+    probe: &Probe,
+) -> f64 {
+    let (Some(body), Some(component)) = (&probe.body, probe.component) else {
+        return 0.0;
+    };
+    crate::primitives::wall_names(case)
+        .iter()
+        .position(|n| n == body.trim())
+        .and_then(|w| s.physics.forces.slot(w as u16))
+        .map_or(0.0, |slot| s.wall_force(slot)[component.axis()])
 }
 
 /// The x of the water's leading edge above height `y` \[m\] (see the module docs).

@@ -141,8 +141,8 @@ impl Primitives {
         let wall_rows = (tank.height / dx).round() as i64;
         let still = Vector::<T, D>::zeros();
         let mut walls = Vec::new();
-        let mut names = Vec::new();
-        let mut boxed = |name: &str, set: &dyn Fn(&mut Vector<T, D>, &mut Vector<T, D>)| {
+        // In the order of `Primitives::wall_names`.
+        let mut boxed = |set: &dyn Fn(&mut Vector<T, D>, &mut Vector<T, D>)| {
             let mut lo = Vector::from_element(-far);
             let mut hi = Vector::from_element(far);
             set(&mut lo, &mut hi);
@@ -151,17 +151,16 @@ impl Primitives {
                 hi,
                 velocity: still,
             });
-            names.push(name.to_owned());
         };
-        boxed("floor", &|_, hi| hi[1] = zero);
-        boxed("wall_x0", &|_, hi| hi[0] = zero);
-        boxed("wall_x1", &|lo, _| lo[0] = T::lit(tank.length));
+        boxed(&|_, hi| hi[1] = zero);
+        boxed(&|_, hi| hi[0] = zero);
+        boxed(&|lo, _| lo[0] = T::lit(tank.length));
         if D == 3 {
-            boxed("wall_z0", &|_, hi| hi[2] = zero);
-            boxed("wall_z1", &|lo, _| lo[2] = T::lit(tank.width));
+            boxed(&|_, hi| hi[2] = zero);
+            boxed(&|lo, _| lo[2] = T::lit(tank.width));
         }
         if tank.closed {
-            boxed("lid", &|lo, _| lo[1] = T::lit(wall_rows as f64 * dx));
+            boxed(&|lo, _| lo[1] = T::lit(wall_rows as f64 * dx));
         }
         let mut motions: Vec<Motion> = walls.iter().map(|_| Motion::constant([0.0; 3])).collect();
         let tank_walls = walls.len();
@@ -186,7 +185,6 @@ impl Primitives {
                 }),
                 velocity: Vector::from_fn(|k, _| T::lit(velocity[k])),
             });
-            names.push(s.name.clone());
             motions.push(s.motion.clone());
         }
 
@@ -270,7 +268,7 @@ impl Primitives {
             particles: Particles::new(&fluid, &boundary),
             walls,
             motions,
-            wall_names: names,
+            wall_names: self.wall_names(),
             container: (c_lo, c_hi),
             length: tank.length,
             gate_x,

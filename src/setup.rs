@@ -119,7 +119,10 @@ pub fn physics_of<T: Real, const D: usize>(case: &Case) -> Result<Physics<T, D>,
             lj_r0: T::lit(case.spacing()),
             beta_max: T::lit(case.walls.beta_max),
         },
-        diffusion: crate::diffusion::DiffusionParams::default(),
+        diffusion: crate::diffusion::DiffusionParams {
+            delta: T::lit(case.density_diffusion.delta),
+        },
+        forces: crate::physics::ForceBodies::default(),
     })
 }
 
@@ -134,8 +137,19 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     case: &Case,
     threads: usize,
 ) -> Result<BuiltCase<T, D, K, B>, RunError> {
-    let physics = physics_of::<T, D>(case)?;
+    let mut physics = physics_of::<T, D>(case)?;
     let mut scene = scene_of::<T, D, K, B>(case, &physics.eos);
+    // The bodies of the force probes (validated: named walls, at most the slots).
+    for body in case
+        .probes
+        .iter()
+        .filter(|p| p.kind == crate::case::ProbeKind::Force)
+        .filter_map(|p| p.body.as_deref())
+    {
+        if let Some(w) = scene.wall_names.iter().position(|n| n == body.trim()) {
+            physics.forces.watch(w as u16);
+        }
+    }
     let viscosity = match case.viscosity {
         ViscosityName::Tensor => Viscosity::Tensor,
         ViscosityName::Laplacian => Viscosity::Laplacian,
@@ -160,6 +174,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
         ViscousStepName::Implicit => ViscousStep::Implicit,
     };
     solver.neighbour_skin = T::lit(case.neighbours.skin);
+    solver.density_diffusion = case.density_diffusion.kind;
     solver.simd = match case.simd {
         SimdName::Auto => Simd::Auto,
         SimdName::Off => Simd::Off,

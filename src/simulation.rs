@@ -108,6 +108,17 @@ pub struct Diagnostics {
     pub surface_particles: usize,
 }
 
+/// A wall taken out of a run at its `remove_at` (see [`crate::boundary::Motion`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RemovedWall {
+    /// Its name (`gate`, or the `[[wall_box]]`'s).
+    pub wall: String,
+    /// The time it left \[s\]: the start of the first step at or after `remove_at`.
+    pub time: f64,
+    /// Its boundary particles taken out.
+    pub particles: usize,
+}
+
 /// A running simulation of one case, whatever its types.
 ///
 /// Object safe: [`build`] returns it boxed. Every method that steps leaves the state
@@ -155,6 +166,8 @@ pub trait Simulation: Send {
     fn fluid_mass(&self) -> f64;
     /// Fluid particles that have ever left the container.
     fn leaked_particles(&self) -> usize;
+    /// The walls taken out of the run so far (`remove_at`), in the order they left.
+    fn removed_walls(&self) -> Vec<RemovedWall>;
     /// Fluid particles flagged as free surface at the latest detection.
     fn surface_particles(&self) -> usize;
     /// The fluid's diagnostics now.
@@ -302,6 +315,19 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Simulation for Typed<
 
     fn leaked_particles(&self) -> usize {
         self.solver.leaked_particles()
+    }
+
+    fn removed_walls(&self) -> Vec<RemovedWall> {
+        let names = crate::primitives::wall_names(&self.case);
+        self.solver
+            .removals
+            .iter()
+            .map(|r| RemovedWall {
+                wall: names.get(r.wall).cloned().unwrap_or_default(),
+                time: r.time,
+                particles: r.particles,
+            })
+            .collect()
     }
 
     fn surface_particles(&self) -> usize {

@@ -1221,6 +1221,21 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.du = du;
     }
 
+    /// The force of the fluid on the wall body watched in slot `slot` of
+    /// [`Physics::forces`] by the latest [`Self::evaluate_rates`] \[N; N/m in 2-D\]:
+    /// `−Σ_i m_i Σ_B a_iB` over the pairs of fluid particles `i` with the body's
+    /// particles `B` (pressure, artificial viscosity, explicit viscosity and the
+    /// wall model's own force), summed chunk by chunk in particle order, so the same
+    /// on any number of threads. Zero for a slot not in use.
+    pub fn wall_force(&self, slot: usize) -> [f64; 3] {
+        self.chunk_sums.iter().fold([0.0; 3], |mut total, s| {
+            for (t, f) in total.iter_mut().zip(s.forces[slot]) {
+                *t += f;
+            }
+            total
+        })
+    }
+
     /// The time step allowed by the state of the latest [`Self::evaluate_rates`],
     /// and the limit that set it: `C h_min / max (c + |v|)` (every particle, walls at
     /// rest), the viscous `0.125 h_min²/ν` (explicit viscosity only) and the force

@@ -12,6 +12,9 @@
 //! - no change of `Σ_i V_i ρ_i` (the pair terms `V_i d_ij` are antisymmetric for
 //!   equal smoothing lengths, so `Σ_i V_i D_i` vanishes to round-off);
 //! - a term that smooths the perturbation (`Σ_i V_i (ρ_i − ρ̄) D_i < 0`).
+//!
+//! The crate's own `molteni2009` must be the same term to the bit, and the case key
+//! `[density_diffusion] kind` must select it.
 
 use sphlab::boundary::Morris1997;
 use sphlab::diffusion::{DensityDiffusion, DiffusionPair, DiffusionParams, NoDiffusion};
@@ -154,4 +157,41 @@ fn check<const D: usize>(n: usize) {
 fn a_model_from_outside_the_crate_diffuses_density_in_lanes_and_per_pair() {
     check::<2>(20);
     check::<3>(10);
+}
+
+/// The crate's own `molteni2009` is the term written above, to the bit, and
+/// `[density_diffusion] kind` selects it for a run.
+#[test]
+fn the_shipped_molteni2009_is_the_term_and_a_case_key_selects_it() {
+    let s = perturbed_box::<2>(20);
+    let ours = density_rates::<2, Molteni2009>(&s, true);
+    let shipped = density_rates::<2, sphlab::diffusion::Molteni2009>(&s, true);
+    assert!(
+        ours == shipped,
+        "the shipped model differs from the paper's term"
+    );
+
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    let run = |kind: &str| {
+        let sets: Vec<(String, String)> = [
+            ("time.end", "0.02"),
+            ("density_diffusion.kind", kind),
+            ("eos.stiffness", "\"constant\""),
+        ]
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+        .collect();
+        let case = sphlab::case::Case::from_file_with_overrides(&path, &sets).expect("valid");
+        let mut sim = sphlab::simulation::build(&case, 1).expect("built");
+        sim.run_to(case.time.end).expect("runs");
+        sim.frame().scalar("density").expect("densities").to_vec()
+    };
+    let (plain, diffused) = (run("\"none\""), run("\"molteni2009\""));
+    assert!(plain != diffused, "the key changed nothing");
+    let e = sphlab::case::Case::from_file_with_overrides(
+        &path,
+        &[("density_diffusion.delta".into(), "2".into())],
+    )
+    .expect_err("delta 2");
+    assert!(e.to_string().contains("density_diffusion.delta"), "{e}");
 }

@@ -9,6 +9,7 @@ use sphlab::kernel::{CubicSpline, Kernel};
 use sphlab::scene::Scene;
 use sphlab::setup::{build_solver, physics_of, scene_of};
 use std::collections::HashMap;
+use std::path::Path;
 
 /// A 3-D tank with a block of water, an obstacle standing on the floor against the
 /// far wall, and a second box on top of the first (boxes that meet), on the lattice
@@ -394,4 +395,118 @@ fn a_wall_follows_its_motion_table() {
     let p = &solver.particles;
     let now = p.id.iter().position(|&k| k == id).expect("still there");
     assert!((p.x[now][0] - x0 - travelled).abs() < 1e-9);
+}
+
+/// The shipped dam break's own keys for its gate: `gate_remove_at` (a dry-bed
+/// collapse released at once, listed in `summary.json`) and `gate_motion`.
+fn dam_break(sets: &[(&str, &str)]) -> Result<Case, sphlab::case::CaseError> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/dam_break_wet_bed.toml");
+    let mut all = vec![
+        ("resolution.particles_per_depth", "16"),
+        ("output.vtk", "false"),
+        ("output.png", "false"),
+        ("output.surface", "false"),
+        ("output.snapshots", "[]"),
+    ];
+    all.extend_from_slice(sets);
+    let sets: Vec<(String, String)> = all
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+        .collect();
+    Case::from_file_with_overrides(path, &sets)
+}
+
+#[test]
+fn the_dam_break_gate_removed_at_the_start_is_a_dry_bed_release() {
+    let case = dam_break(&[
+        ("geometry.layer_depth", "0"),
+        ("geometry.gate_remove_at", "0"),
+        ("time.end", "0.15"),
+    ])
+    .expect("a valid case");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("geometry-dam-break-release");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut opts = sphlab::run::RunOptions::new(&dir);
+    opts.progress = false;
+    let summary = sphlab::run::run_case(&case, &opts).expect("the run");
+    assert_eq!(
+        summary.removed_walls.len(),
+        1,
+        "{:?}",
+        summary.removed_walls
+    );
+    let gone = &summary.removed_walls[0];
+    assert_eq!((gone.wall.as_str(), gone.time), ("gate", 0.0));
+    // The gate is one plane of particles across the tank's height.
+    let rows = (0.3 / case.spacing()).round() as usize;
+    assert_eq!(gone.particles, rows, "gate particles");
+    assert_eq!(summary.leaked_particles, 0);
+    assert_eq!(summary.gate_stuck_particles, Some(0));
+    assert!(
+        summary.front_x > 0.38 + 0.1,
+        "front at {} m",
+        summary.front_x
+    );
+    assert!(
+        summary.max_energy_deviation_percent < 1.0,
+        "energy {} %",
+        summary.max_energy_deviation_percent
+    );
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(written["removed_walls"][0]["wall"], "gate");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_dam_break_gate_follows_its_table() {
+    let case = dam_break(&[
+        (
+            "geometry.gate_motion",
+            "[[0.0, 0.0, 0.0], [0.04, 0.0, 3.0]]",
+        ),
+        ("time.end", "0.04"),
+    ])
+    .expect("a valid case");
+    let (mut solver, scene) =
+        build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("built");
+    let gate = scene.gate_wall.expect("a gate");
+    let y0 = solver.particles.x[solver.particles.n_fluid..]
+        .iter()
+        .zip(&solver.particles.wall[solver.particles.n_fluid..])
+        .filter(|(_, &w)| usize::from(w) == gate)
+        .map(|(x, _)| x[1])
+        .fold(f64::MAX, f64::min);
+    solver.run_to(0.04).expect("runs");
+    let y1 = solver.particles.x[solver.particles.n_fluid..]
+        .iter()
+        .zip(&solver.particles.wall[solver.particles.n_fluid..])
+        .filter(|(_, &w)| usize::from(w) == gate)
+        .map(|(x, _)| x[1])
+        .fold(f64::MAX, f64::min);
+    // A ramp from 0 to 3 m/s over 0.04 s lifts it 0.06 m; the velocity is read at
+    // each step's start, so it lags by at most one step's worth.
+    let dt = solver.last_dt.0;
+    let lift = y1 - y0;
+    assert!(
+        (lift - 0.06).abs() < 3.0 * dt + 1e-12,
+        "lifted {lift} m, the table 0.06 m (steps of {dt:e} s)"
+    );
+    for (key, value, needle) in [
+        (
+            "geometry.gate_motion",
+            "[[0.1, 0.0, 1.0], [0.05, 0.0, 2.0]]",
+            "geometry.gate_motion[1]",
+        ),
+        (
+            "geometry.gate_motion",
+            "[[0.0, 1.0]]",
+            "geometry.gate_motion[0]",
+        ),
+        ("geometry.gate_motion", "[]", "geometry.gate_motion"),
+        ("geometry.gate_remove_at", "-1", "geometry.gate_remove_at"),
+    ] {
+        let e = dam_break(&[(key, value)]).expect_err(value);
+        assert!(e.to_string().contains(needle), "{value}: {e}");
+    }
 }

@@ -47,6 +47,21 @@ impl Motion {
         }))
     }
 
+    /// The law of a case's table `[[t, vx, vy(, vz)], …]` (rows validated: sorted
+    /// by t, one velocity component per axis), missing components 0.
+    pub fn table_of(rows: &[Vec<f64>]) -> Self {
+        Self {
+            table: rows
+                .iter()
+                .map(|r| {
+                    let v = std::array::from_fn(|k| r.get(k + 1).copied().unwrap_or(0.0));
+                    (r.first().copied().unwrap_or(0.0), v)
+                })
+                .collect(),
+            ..Self::default()
+        }
+    }
+
     /// Whether the velocity can change in time (a table of more than one row).
     pub fn varies(&self) -> bool {
         self.table.len() > 1
@@ -64,6 +79,31 @@ impl Motion {
                 std::array::from_fn(|a| v0[a] + s * (v1[a] - v0[a]))
             }
         }
+    }
+
+    /// How far the law has moved the wall by time `t` from `t = 0` \[m\]: the
+    /// integral of [`Motion::velocity`], exact for the piecewise-linear table.
+    pub fn displacement(&self, t: f64) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        let mut add = |from: f64, to: f64| {
+            if to > from {
+                let (a, b) = (self.velocity(from), self.velocity(to));
+                for k in 0..3 {
+                    out[k] += 0.5 * (a[k] + b[k]) * (to - from);
+                }
+            }
+        };
+        // Between breakpoints the velocity is linear, so the trapezoid is exact.
+        let mut from = 0.0;
+        for &(tk, _) in &self.table {
+            if tk >= t {
+                break;
+            }
+            add(from, tk);
+            from = from.max(tk);
+        }
+        add(from, t);
+        out
     }
 
     /// Whether the wall is due to leave the run at time `t` and has not yet.
@@ -93,6 +133,15 @@ mod tests {
         assert_eq!(m.velocity(9.0), [2.0, 3.0, 0.0]);
         assert!(m.varies());
         assert!(!Motion::constant([1.0, 0.0, 0.0]).varies());
+        // Held at 1 to 0.1 s, then up to 3 at 0.3 s (a mean of 2), then held.
+        let y = m.displacement(0.5)[1];
+        assert!((y - (0.1 + 0.4 + 0.6)).abs() < 1e-12, "{y}");
+        let y = m.displacement(0.2)[1];
+        assert!((y - (0.1 + 0.15)).abs() < 1e-12, "{y}");
+        assert_eq!(
+            Motion::constant([0.0, 1.5, 0.0]).displacement(0.2)[1],
+            1.5 * 0.2
+        );
     }
 
     #[test]

@@ -6,9 +6,9 @@
 //! function cannot see. The reader lays the file over this case, key by key.
 
 use super::{
-    ArtificialViscosity, BoundaryName, Case, Channel, DamBreak, Eos, Film, Fluid, Geometry,
-    GeometryKind, Hydrostatic, KernelName, Neighbours, Output, Precision, Preset, Resolution,
-    SimdName, Stiffness, Surface, Tank, Time, ViscosityName, ViscousStepName, Walls,
+    ArtificialViscosity, BoundaryName, Case, Channel, DamBreak, DensityDiffusion, Eos, Film, Fluid,
+    Geometry, GeometryKind, Hydrostatic, KernelName, Neighbours, Output, Precision, Preset,
+    Resolution, SimdName, Stiffness, Surface, Tank, Time, ViscosityName, ViscousStepName, Walls,
 };
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
@@ -40,6 +40,8 @@ impl Case {
                     reservoir_depth: 0.15,
                     layer_depth: 0.018,
                     gate_speed: 1.5,
+                    gate_motion: None,
+                    gate_remove_at: None,
                 }),
                 0.6,
             ),
@@ -133,6 +135,10 @@ impl Case {
                 detect: true,
                 h_factor: 2.0,
                 every: 1,
+            },
+            density_diffusion: DensityDiffusion {
+                kind: crate::diffusion::DensityDiffusionName::None,
+                delta: 0.1,
             },
             neighbours: Neighbours {
                 skin: crate::solver::DEFAULT_SKIN,

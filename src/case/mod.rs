@@ -225,6 +225,13 @@ pub(crate) fn deserialize_name<'de, N: Name, D: Deserializer<'de>>(
     deserializer.deserialize_str(NameVisitor(PhantomData))
 }
 
+/// As [`deserialize_name`], for a key that may be left out.
+pub(crate) fn deserialize_optional_name<'de, N: Name, D: Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<N>, D::Error> {
+    deserialize_name(deserializer).map(Some)
+}
+
 macro_rules! names {
     (
         $(#[$meta:meta])*
@@ -427,6 +434,8 @@ pub struct Case {
     pub time: Time,
     /// Free-surface detection and treatment (SPEC §7).
     pub surface: Surface,
+    /// Density diffusion in the continuity equation ([`crate::diffusion`]).
+    pub density_diffusion: DensityDiffusion,
     /// Neighbour lists.
     pub neighbours: Neighbours,
     /// What a run writes.
@@ -453,6 +462,32 @@ names! {
         /// The x of the water's leading edge above a height \[m\] (`at = [y]`; on a
         /// dry bed `[0]`, the tip).
         Front => "front",
+        /// One component of the fluid's force on a named wall body \[N; N/m in
+        /// 2-D\] (`body`, `component`).
+        Force => "force",
+    }
+}
+
+names! {
+    /// A component of a vector (`probe.component`).
+    pub enum Component {
+        /// Along x.
+        X => "x",
+        /// Along y (up).
+        Y => "y",
+        /// Along z (3-D only).
+        Z => "z",
+    }
+}
+
+impl Component {
+    /// The axis index, 0 for x.
+    pub const fn axis(self) -> usize {
+        match self {
+            Self::X => 0,
+            Self::Y => 1,
+            Self::Z => 2,
+        }
     }
 }
 
@@ -466,8 +501,20 @@ pub struct Probe {
     #[serde(deserialize_with = "deserialize_name")]
     pub kind: ProbeKind,
     /// Where \[m\]: a point for `pressure`, the line's x (and z in 3-D) for
-    /// `water_level`.
+    /// `water_level`, the height for `front`; none for `force`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub at: Vec<f64>,
+    /// The wall body a `force` probe sums over: a tank wall (`floor`, `wall_x0`,
+    /// `wall_x1`, `wall_z0`, `wall_z1`, `lid`) or a `[[wall_box]]` by its name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body: Option<String>,
+    /// The component a `force` probe reads.
+    #[serde(
+        default,
+        deserialize_with = "deserialize_optional_name",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub component: Option<Component>,
 }
 
 /// Tank and initial water, by kind.
@@ -532,6 +579,13 @@ pub struct DamBreak {
     pub layer_depth: f64,
     /// Upward gate speed, m/s.
     pub gate_speed: f64,
+    /// The gate's velocity as a table `[[t, vx, vy(, vz)], …]` (as a
+    /// `[[wall_box]]`'s `motion`), in place of `gate_speed`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate_motion: Option<Vec<Vec<f64>>>,
+    /// The time at which the gate leaves the run, s (0: an instantaneous release).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate_remove_at: Option<f64>,
 }
 
 /// A tank of the case's own (`kind = "tank"`): walls around `[0, tank_length] ×
@@ -772,6 +826,16 @@ pub struct Time {
         skip_serializing_if = "ViscousStepName::is_explicit"
     )]
     pub viscous_step: ViscousStepName,
+}
+
+/// A diffusive term in the continuity equation ([`crate::diffusion`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityDiffusion {
+    /// The model: `none` (the paper's) or `molteni2009`.
+    pub kind: crate::diffusion::DensityDiffusionName,
+    /// Its δ, dimensionless, in [0, 1]; Molteni & Colagrossi's 0.1 by default.
+    pub delta: f64,
 }
 
 /// Free-surface detection (Dilts 2000) and the treatment of surface particles:

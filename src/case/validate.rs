@@ -119,6 +119,14 @@ impl Case {
             ));
         }
 
+        let delta = self.density_diffusion.delta;
+        check(
+            "density_diffusion.delta",
+            delta,
+            (0.0..=1.0).contains(&delta),
+            "in [0, 1] (Molteni & Colagrossi's 0.1; larger diffuses the density over more \
+             than the support per sound crossing)",
+        )?;
         let k = self.surface.h_factor;
         check(
             "surface.h_factor",
@@ -190,12 +198,31 @@ impl Case {
                     format!("`{name}` names another probe already; each needs its own"),
                 ));
             }
+            if p.kind == ProbeKind::Force {
+                self.validate_force_probe(i, p)?;
+                continue;
+            }
+            for (field, given) in [
+                ("body", p.body.is_some()),
+                ("component", p.component.is_some()),
+            ] {
+                if given {
+                    return Err(CaseError::invalid(
+                        key(field),
+                        format!(
+                            "is a key of force probes only; a {} probe takes `at`",
+                            p.kind
+                        ),
+                    ));
+                }
+            }
             let (len, form) = match (p.kind, self.dimension) {
                 (ProbeKind::Pressure, 3) => (3, "[x, y, z]"),
                 (ProbeKind::Pressure, _) => (2, "[x, y]"),
                 (ProbeKind::WaterLevel, 3) => (2, "[x, z]"),
                 (ProbeKind::WaterLevel, _) => (1, "[x]"),
                 (ProbeKind::Front, _) => (1, "[y]"),
+                (ProbeKind::Force, _) => unreachable!("checked above"),
             };
             if p.at.len() != len || p.at.iter().any(|c| !c.is_finite()) {
                 return Err(CaseError::invalid(
@@ -208,6 +235,73 @@ impl Case {
             }
         }
         Ok(())
+    }
+
+    /// A `force` probe: a `body` that names a wall with particles, a `component` of
+    /// the dimension, no `at`.
+    fn validate_force_probe(&self, i: usize, p: &super::Probe) -> Result<(), CaseError> {
+        let key = |field: &str| format!("probe[{i}].{field}");
+        if !p.at.is_empty() {
+            return Err(CaseError::invalid(
+                key("at"),
+                "a force probe takes no `at`: it sums over the wall named by `body`",
+            ));
+        }
+        if self.boundary == super::BoundaryName::Reflective {
+            return Err(CaseError::invalid(
+                key("kind"),
+                "force probes sum the fluid's pair forces on a wall's particles, and \
+                 boundary = \"reflective\" has none; use morris, dbc or monaghan",
+            ));
+        }
+        let names = crate::primitives::wall_names(self);
+        match &p.body {
+            Some(body) if names.iter().any(|n| n == body.trim()) => {}
+            given => {
+                return Err(CaseError::invalid(
+                    key("body"),
+                    format!(
+                        "must name a wall of this case, one of {} (got {})",
+                        names.join(", "),
+                        given
+                            .as_deref()
+                            .map_or("nothing".into(), |b| format!("{b:?}"))
+                    ),
+                ))
+            }
+        }
+        let count = self
+            .probes
+            .iter()
+            .filter_map(|q| q.body.as_deref().filter(|_| q.kind == ProbeKind::Force))
+            .map(str::trim)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
+        if count > crate::physics::MAX_FORCE_BODIES {
+            return Err(CaseError::invalid(
+                key("body"),
+                format!(
+                    "force probes may watch at most {} wall bodies in one run (these name {count})",
+                    crate::physics::MAX_FORCE_BODIES
+                ),
+            ));
+        }
+        match p.component {
+            Some(c) if c.axis() < self.dimension => Ok(()),
+            given => Err(CaseError::invalid(
+                key("component"),
+                format!(
+                    "must be one of {} in {}-D (got {})",
+                    if self.dimension == 3 {
+                        "x, y, z"
+                    } else {
+                        "x, y"
+                    },
+                    self.dimension,
+                    given.map_or("nothing".into(), |c| format!("{:?}", c.as_str()))
+                ),
+            )),
+        }
     }
 
     /// Values each allowed alone but that the solver cannot run with: a pressure or
@@ -392,32 +486,7 @@ impl Case {
                          table, not both",
                     ));
                 }
-                let row_form = if d == 3 {
-                    "[t, vx, vy, vz]"
-                } else {
-                    "[t, vx, vy]"
-                };
-                if rows.is_empty() {
-                    return Err(CaseError::invalid(
-                        key("motion"),
-                        format!("needs at least one row {row_form}"),
-                    ));
-                }
-                for (r, row) in rows.iter().enumerate() {
-                    let bad = row.len() != d + 1
-                        || row.iter().any(|v| !v.is_finite())
-                        || row[0] < 0.0
-                        || (r > 0 && rows[r - 1].first().is_some_and(|&t| row[0] <= t));
-                    if bad {
-                        return Err(CaseError::invalid(
-                            format!("wall_box[{i}].motion[{r}]"),
-                            format!(
-                                "must be {row_form} (s, m/s), finite, t >= 0 and each t \
-                                 after the row before's (got {row:?})"
-                            ),
-                        ));
-                    }
-                }
+                motion_rows(&format!("wall_box[{i}].motion"), rows, d)?;
             }
             if let Some(t) = w.remove_at {
                 non_negative(&key("remove_at"), t)?;
@@ -464,6 +533,12 @@ impl Case {
                     format_args!("in [0, geometry.reservoir_depth = {depth})"),
                 )?;
                 non_negative("geometry.gate_speed", g.gate_speed)?;
+                if let Some(rows) = &g.gate_motion {
+                    motion_rows("geometry.gate_motion", rows, self.dimension)?;
+                }
+                if let Some(t) = g.gate_remove_at {
+                    non_negative("geometry.gate_remove_at", t)?;
+                }
             }
             Geometry::Hydrostatic(g) => {
                 check(
@@ -507,4 +582,36 @@ impl Case {
         }
         Ok(())
     }
+}
+
+/// A motion table `key`: at least one row `[t, v…]` with one velocity component per
+/// axis of `d`, finite, `t >= 0` and increasing.
+fn motion_rows(key: &str, rows: &[Vec<f64>], d: usize) -> Result<(), CaseError> {
+    let row_form = if d == 3 {
+        "[t, vx, vy, vz]"
+    } else {
+        "[t, vx, vy]"
+    };
+    if rows.is_empty() {
+        return Err(CaseError::invalid(
+            key,
+            format!("needs at least one row {row_form}"),
+        ));
+    }
+    for (r, row) in rows.iter().enumerate() {
+        let bad = row.len() != d + 1
+            || row.iter().any(|v| !v.is_finite())
+            || row[0] < 0.0
+            || (r > 0 && rows[r - 1].first().is_some_and(|&t| row[0] <= t));
+        if bad {
+            return Err(CaseError::invalid(
+                format!("{key}[{r}]"),
+                format!(
+                    "must be {row_form} (s, m/s), finite, t >= 0 and each t after the row \
+                     before's (got {row:?})"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }

@@ -11,13 +11,16 @@
 //!
 //! A model is a zero-sized type in a file of its own here and one line in the
 //! registry below; the solver picks it by [`crate::solver::Solver::density_diffusion`]
-//! once per evaluation of the rates. [`NoDiffusion`], the paper's choice, is the
-//! only one so far: with it the passes compile as they would without the slot.
+//! once per evaluation of the rates, from the case's `[density_diffusion] kind`.
+//! [`NoDiffusion`] is the paper's choice and the default: with it the passes compile
+//! as they would without the slot. [`Molteni2009`] is the δ-SPH term of Molteni &
+//! Colagrossi (2009).
 
 crate::registry::models! {
     /// Density-diffusion model, by its name ([`DensityDiffusion::NAME`]).
     pub enum DensityDiffusionName: DensityDiffusion, DensityDiffusionVisitor {
         none::NoDiffusion as None,
+        molteni2009::Molteni2009 as Molteni2009,
     }
 }
 

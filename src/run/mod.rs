@@ -212,6 +212,9 @@ pub struct RunSummary {
     pub gate_x: Option<f64>,
     /// Fluid particles that ever left the tank.
     pub leaked_particles: usize,
+    /// The walls taken out of the run (`remove_at`), in the order they left.
+    #[serde(default)]
+    pub removed_walls: Vec<crate::simulation::RemovedWall>,
     /// Final kinetic energy \[J\] (per metre in 2-D).
     pub kinetic_energy: f64,
     /// The energy budget at the end (see [`EnergyBudget`]) \[J\] (per metre in 2-D).
@@ -614,12 +617,13 @@ fn saved_mismatch(why: &str) -> RunError {
 }
 
 /// The fluid particles carried up by the gate, checked at every output time once the
-/// gate's bottom is above the water (see [`simulation::stuck_to_gate`]).
+/// gate's bottom is above the water and while the gate is in the run (see
+/// [`simulation::stuck_to_gate`]).
 pub struct GateWatch {
     schedule: Schedule,
     x: f64,
     depth: f64,
-    speed: f64,
+    motion: crate::boundary::Motion,
     dx: f64,
     /// The most stuck particles seen at one time.
     pub worst: usize,
@@ -633,7 +637,7 @@ impl GateWatch {
                 schedule,
                 x,
                 depth: d.reservoir_depth,
-                speed: d.gate_speed,
+                motion: crate::primitives::gate_motion(d),
                 dx: case.spacing(),
                 worst: 0,
             }),
@@ -671,7 +675,9 @@ impl Observer for GateWatch {
             return Ok(());
         }
         self.schedule.pass(view.time());
-        if self.speed * view.time() > self.depth + 2.0 * self.dx {
+        let t = view.time();
+        let present = self.motion.remove_at.is_none_or(|r| t < r);
+        if present && self.motion.displacement(t)[1] > self.depth + 2.0 * self.dx {
             let stuck = view.sim().stuck_to_gate(self.x, self.depth).len();
             self.worst = self.worst.max(stuck);
         }
@@ -1024,6 +1030,7 @@ impl RunSummary {
             tank_length: facts.tank_length,
             gate_x: facts.gate_x,
             leaked_particles: sim.leaked_particles(),
+            removed_walls: sim.removed_walls(),
             kinetic_energy: d.energy.kinetic,
             energy: d.energy,
             energy_deviation_percent: deviation,

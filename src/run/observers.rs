@@ -386,8 +386,7 @@ impl Observer for Probes {
     }
 }
 
-/// `probes.png`: the probes' columns of `csv` against time, pressures on one chart
-/// and water levels on another.
+/// `probes.png`: the probes' columns of `csv` against time, one chart per kind.
 #[cfg(feature = "png")]
 fn plot_probes(csv: &Path, png: &Path, probes: &[crate::case::Probe]) -> Result<(), RunError> {
     use crate::case::ProbeKind;
@@ -407,6 +406,7 @@ fn plot_probes(csv: &Path, png: &Path, probes: &[crate::case::Probe]) -> Result<
         (ProbeKind::Pressure, "pressure [Pa]"),
         (ProbeKind::WaterLevel, "water level [m]"),
         (ProbeKind::Front, "front x [m]"),
+        (ProbeKind::Force, "force [N, N/m in 2-D]"),
     ] {
         let series: Vec<Series> = probes
             .iter()

@@ -1,0 +1,45 @@
+//! δ-SPH density diffusion of Molteni & Colagrossi (2009), "A simple procedure to
+//! improve the pressure evaluation in hydrodynamic context using the SPH",
+//! *Computer Physics Communications* 180(6), 861–872, eq. (13):
+//!
+//! `D_i = δ h c Σ_j ψ_ij · ∇_i W_ij V_j`, `ψ_ij = 2 (ρ_j − ρ_i) x_ji / |x_ij|²`
+//!
+//! with `x_ji = x_j − x_i`. With `∇_i W_ij = x_ij g` this is, per pair,
+//! `d_ij = −2 δ h_ij c_ij (ρ_j − ρ_i) g V_j`, `c_ij` the pair's mean sound speed
+//! and `g = W'(r)/r ≤ 0`; a denser neighbour raises `ρ_i`. The term is a Laplacian of
+//! the density: it damps the pressure noise of weakly-compressible SPH (the
+//! row-alternating and acoustic modes) at the cost of a diffusion of order `δ h c`.
+//! Default `δ = 0.1` (the paper's). It is applied between fluid particles only.
+//!
+//! Known limit: in a hydrostatic column the density itself has a gradient, which
+//! the term diffuses too (Antuono et al. 2010; Fourtakas et al. 2019 remove that
+//! part). With `eos.stiffness = "depth"` (the source paper's) the hydrostatic
+//! density is the same at every depth, so that flaw does not arise; with
+//! `"constant"` it does, slowly, near the free surface.
+
+use super::{DensityDiffusion, DiffusionPair, DiffusionParams};
+use crate::lanes::Lane;
+use crate::Real;
+
+/// Molteni & Colagrossi (2009) δ-SPH; name `"molteni2009"`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Molteni2009;
+
+impl DensityDiffusion for Molteni2009 {
+    const NAME: &'static str = "molteni2009";
+    const ACTIVE: bool = true;
+
+    #[inline(always)]
+    fn rate<T: Real, S: Lane<T>, const D: usize>(
+        pair: &DiffusionPair<'_, S, D>,
+        params: &DiffusionParams<T>,
+    ) -> S {
+        let c = (pair.c_i + pair.c_j) * S::splat(T::lit(0.5));
+        S::splat(T::lit(-2.0) * params.delta)
+            * pair.h_ij
+            * c
+            * (pair.rho_j - pair.rho_i)
+            * pair.geo.g
+            * pair.volume_j
+    }
+}
