@@ -471,19 +471,16 @@ fn the_dam_break_gate_follows_its_table() {
     let (mut solver, scene) =
         build_solver::<f64, 2, CubicSpline, Morris1997>(&case, 2).expect("built");
     let gate = scene.gate_wall.expect("a gate");
-    let y0 = solver.particles.x[solver.particles.n_fluid..]
-        .iter()
-        .zip(&solver.particles.wall[solver.particles.n_fluid..])
-        .filter(|(_, &w)| usize::from(w) == gate)
-        .map(|(x, _)| x[1])
-        .fold(f64::MAX, f64::min);
+    // The height of the gate's lowest particle.
+    let bottom = |p: &sphlab::particles::Particles<f64, 2>| {
+        (p.n_fluid..p.len())
+            .filter(|&i| usize::from(p.wall[i]) == gate)
+            .map(|i| p.x[i][1])
+            .fold(f64::MAX, f64::min)
+    };
+    let y0 = bottom(&solver.particles);
     solver.run_to(0.04).expect("runs");
-    let y1 = solver.particles.x[solver.particles.n_fluid..]
-        .iter()
-        .zip(&solver.particles.wall[solver.particles.n_fluid..])
-        .filter(|(_, &w)| usize::from(w) == gate)
-        .map(|(x, _)| x[1])
-        .fold(f64::MAX, f64::min);
+    let y1 = bottom(&solver.particles);
     // A ramp from 0 to 3 m/s over 0.04 s lifts it 0.06 m; the velocity is read at
     // each step's start, so it lags by at most one step's worth.
     let dt = solver.last_dt.0;

@@ -61,6 +61,18 @@ fn columns(path: &Path) -> Vec<(String, Vec<f64>)> {
     cols
 }
 
+/// The mean of `values` over the rows at `time >= 0.1` s, once the tank's acoustic
+/// ringing after the start has settled.
+fn settled_mean(time: &[f64], values: &[f64]) -> f64 {
+    let late: Vec<f64> = values
+        .iter()
+        .zip(time)
+        .filter(|(_, &t)| t >= 0.1)
+        .map(|(v, _)| *v)
+        .collect();
+    late.iter().sum::<f64>() / late.len() as f64
+}
+
 #[test]
 fn a_hydrostatic_tank_reads_rho_g_depth_and_its_depth() {
     let case = hydrostatic(&[("probe", PROBES)]).expect("a valid case");
@@ -74,15 +86,7 @@ fn a_hydrostatic_tank_reads_rho_g_depth_and_its_depth() {
     // The tank rings acoustically after the start; over the second half of the run
     // the rings average out.
     let time = get("time");
-    let settled = |values: &[f64]| {
-        let late: Vec<f64> = values
-            .iter()
-            .zip(time)
-            .filter(|(_, &t)| t >= 0.1)
-            .map(|(v, _)| *v)
-            .collect();
-        late.iter().sum::<f64>() / late.len() as f64
-    };
+    let settled = |values: &[f64]| settled_mean(time, values);
     let mid = settled(get("p_mid")) / (rho * g * (depth - 0.1)) - 1.0;
     let floor = settled(get("p_floor")) / (rho * g * depth) - 1.0;
     let level = (settled(get("level")) - depth) / dx;
@@ -127,15 +131,7 @@ fn resting_tank_forces(boundary: &str) {
     let get = |n: &str| &cols.iter().find(|(name, _)| name == n).unwrap().1;
     let (rho, g, depth, length) = (1000.0, 9.81, 0.2, 0.4);
     let time = get("time");
-    let settled = |values: &[f64]| {
-        let late: Vec<f64> = values
-            .iter()
-            .zip(time)
-            .filter(|(_, &t)| t >= 0.1)
-            .map(|(v, _)| *v)
-            .collect();
-        late.iter().sum::<f64>() / late.len() as f64
-    };
+    let settled = |values: &[f64]| settled_mean(time, values);
     let weight = rho * g * depth * length;
     let thrust = 0.5 * rho * g * depth * depth;
     let floor = settled(get("floor_y")) / -weight - 1.0;
