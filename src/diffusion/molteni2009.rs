@@ -14,8 +14,11 @@
 //! Known limit: in a hydrostatic column the density itself has a gradient, which
 //! the term diffuses too (Antuono et al. 2010; Fourtakas et al. 2019 remove that
 //! part). With `eos.stiffness = "depth"` (the source paper's) the hydrostatic
-//! density is the same at every depth, so that flaw does not arise; with
-//! `"constant"` it does, slowly, near the free surface.
+//! density is the same at every depth except within the stiffness's minimum depth
+//! of the surface, where `B` is held; there the term still acts. On the coarse 2-D
+//! hydrostatic tank (mean over 0.3–0.5 s) the pressure 0.02 m below the surface
+//! reads −7.2 % of `ρ g (H − y)` with it against +3.0 % without, at mid-depth
+//! −0.57 % against −0.44 %. With `"constant"` the whole column has the gradient.
 
 use super::{DensityDiffusion, DiffusionPair, DiffusionParams};
 use crate::lanes::Lane;
