@@ -1445,6 +1445,77 @@ where
     deviatoric(&(tensor(grad_v) * inverse))
 }
 
+/// The continuity equation with the kernel-gradient correction of Bonet & Lok
+/// (1999) (`[corrections] kernel_gradient = "bonet_lok1999"`), for fluid particles:
+/// replaces the plain term `Σ_j m_j v_ij · ∇_i W_ij` of `drho` (what the passes
+/// wrote) by `−ρ_i tr(G_i M_i⁻¹)`, with the velocity gradient
+/// `G_i = Σ_j V_j v_ji ⊗ ∇_i W_ij` and the moment matrix `M_i = Σ_j V_j x_ji ⊗ ∇_i W_ij`
+/// over every neighbour (fluid and wall particles, each with its own velocity). The
+/// corrected divergence is exact for every linear velocity field, whatever the
+/// particle arrangement; the plain one is exact only on a symmetric one. A shear
+/// flow whose rows slide past each other is where that matters: the plain term
+/// then compresses the fluid by a few 10⁻⁴ of the shear rate, and the film of
+/// `verify film` thickens (see docs/physics.md). Whatever else the passes
+/// added to `drho` (density diffusion) is kept. A particle whose `M` is nearly
+/// singular (a pivot below 0.1) keeps the plain term.
+///
+/// Bonet, J. & Lok, T.-S. L. (1999), "Variational and momentum preservation aspects
+/// of smoothed particle hydrodynamic formulations", Comput. Methods Appl. Mech.
+/// Engrg. 180, 97–115.
+pub fn bonet_lok1999_continuity<T, const D: usize, K>(
+    f: &Fields<'_, T, D>,
+    lists: &[ChunkNeighbours],
+    drho: &mut [T],
+) where
+    T: Real,
+    K: Kernel,
+{
+    drho.par_chunks_mut(CHUNK)
+        .zip(lists.par_iter())
+        .enumerate()
+        .with_max_len(1)
+        .for_each(|(c, (drho, list))| {
+            for (k, drho_i) in drho.iter_mut().enumerate() {
+                let i = c * CHUNK + k;
+                if i < f.n_fluid {
+                    *drho_i += corrected_continuity_change::<T, D, K>(f, i, list.of(k));
+                }
+            }
+        });
+}
+
+/// What [`bonet_lok1999_continuity`] adds to particle `i`'s density rate: the
+/// corrected term less the plain one (zero where `M_i` is nearly singular).
+#[inline(never)]
+fn corrected_continuity_change<T, const D: usize, K>(
+    f: &Fields<'_, T, D>,
+    i: usize,
+    neighbours: &[u32],
+) -> T
+where
+    T: Real,
+    K: Kernel,
+{
+    let (x_i, v_i) = (f.x[i], f.v[i]);
+    let mut kernels = PairKernels::<T, D, K>::new(f.h[i]);
+    let zero = [[T::zero(); D]; D];
+    let (mut grad_v, mut moment, mut plain) = (zero, zero, T::zero());
+    for &j in neighbours {
+        let j = j as usize;
+        let Some((geo, _)) = single_pair(f, &x_i, &v_i, f.h[i], &mut kernels, j, T::zero()) else {
+            continue;
+        };
+        plain += continuity(f.m[j], &geo);
+        gradient(&mut grad_v, &negated(&geo.v_ij), f.volume[j], &geo);
+        gradient(&mut moment, &negated(&geo.x_ij), f.volume[j], &geo);
+    }
+    let tensor = |g: [[T; D]; D]| Tensor::<T, D>::from_fn(|a, b| g[a][b]);
+    let Some(inverse) = well_conditioned_inverse(&tensor(moment)) else {
+        return T::zero();
+    };
+    -f.rho[i] * (tensor(grad_v) * inverse).trace() - plain
+}
+
 /// The inverse of a moment matrix by Gauss–Jordan elimination with partial
 /// pivoting, or `None` when a pivot falls below 0.1: the neighbours do not span the
 /// space well enough (the full-support matrix is the identity).

@@ -162,7 +162,11 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     let stepping = TimeStepping {
         cfl: T::lit(case.time.cfl),
         fixed: case.time.dt.map(T::lit),
-        local_acoustic: case.time.local_acoustic.map(T::lit),
+        local_acoustic: case
+            .time
+            .local_acoustic
+            .filter(|&theta| theta > 0.0)
+            .map(T::lit),
     };
     let particles = std::mem::take(&mut scene.particles);
     let walls = scene.walls.clone();
@@ -176,6 +180,8 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     };
     solver.neighbour_skin = T::lit(case.neighbours.skin);
     solver.density_diffusion = case.density_diffusion.kind;
+    solver.corrected_continuity =
+        case.corrections.kernel_gradient == crate::case::KernelGradientName::BonetLok1999;
     solver.simd = match case.simd {
         SimdName::Auto => Simd::Auto,
         SimdName::Off => Simd::Off,

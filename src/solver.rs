@@ -612,6 +612,12 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// paper.
     #[serde(skip)]
     pub density_diffusion: DensityDiffusionName,
+    /// The continuity equation with the kernel-gradient correction of Bonet & Lok
+    /// (1999) ([`physics::bonet_lok1999_continuity`]); off by default, as in the
+    /// paper. Set from the case's `[corrections] kernel_gradient`, like
+    /// [`Self::density_diffusion`].
+    #[serde(skip)]
+    pub corrected_continuity: bool,
     /// Periodic axes.
     #[serde(skip)]
     pub periodic: Periodicity<T, D>,
@@ -735,6 +741,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             physics,
             viscosity,
             density_diffusion: DensityDiffusionName::default(),
+            corrected_continuity: false,
             periodic: Periodicity::default(),
             stepping,
             container: None,
@@ -805,6 +812,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         saved.neighbours.simd = self.neighbours.simd;
         saved.periodic = self.periodic;
         saved.density_diffusion = self.density_diffusion;
+        saved.corrected_continuity = self.corrected_continuity;
         saved.detector = std::mem::take(&mut self.detector);
         *self = saved;
         Ok(())
@@ -1155,6 +1163,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
         if !V::NEEDS_STRAIN {
             self.momentum_rates::<V, Dd>();
+            self.correct_continuity();
             return;
         }
         let mut drho = std::mem::take(&mut self.particles.drho);
@@ -1187,6 +1196,21 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         self.particles.strain = strain;
         self.stress = stress;
         self.momentum_rates::<V, Dd>();
+        self.correct_continuity();
+    }
+
+    /// With [`Self::corrected_continuity`], the fluid's density rates of the passes
+    /// corrected ([`physics::bonet_lok1999_continuity`]); else nothing.
+    fn correct_continuity(&mut self) {
+        if !self.corrected_continuity {
+            return;
+        }
+        let mut drho = std::mem::take(&mut self.particles.drho);
+        let lists = &self.neighbours.chunks;
+        self.par.install(|| {
+            physics::bonet_lok1999_continuity::<T, D, K>(&self.fields(), lists, &mut drho);
+        });
+        self.particles.drho = drho;
     }
 
     /// Pass B ([`physics::momentum_and_heating`]) after pass A for an operator that

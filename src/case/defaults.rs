@@ -6,9 +6,10 @@
 //! function cannot see. The reader lays the file over this case, key by key.
 
 use super::{
-    ArtificialViscosity, BoundaryName, Case, Channel, DamBreak, DensityDiffusion, Eos, Film, Fluid,
-    Geometry, GeometryKind, Hydrostatic, KernelName, Neighbours, Output, Precision, Preset,
-    Resolution, SimdName, Stiffness, Surface, Tank, Time, ViscosityName, ViscousStepName, Walls,
+    ArtificialViscosity, BoundaryName, Case, Channel, Corrections, DamBreak, DensityDiffusion, Eos,
+    Film, Fluid, Geometry, GeometryKind, Hydrostatic, KernelGradientName, KernelName, Neighbours,
+    Output, Precision, Preset, Resolution, SimdName, Stiffness, Surface, Tank, Time, ViscosityName,
+    ViscousStepName, Walls,
 };
 
 /// Default sound speed of films and channels, m/s: 200 times the film's steady
@@ -140,6 +141,9 @@ impl Case {
             density_diffusion: DensityDiffusion {
                 kind: crate::diffusion::DensityDiffusionName::None,
                 delta: 0.1,
+            },
+            corrections: Corrections {
+                kernel_gradient: KernelGradientName::None,
             },
             neighbours: Neighbours {
                 skin: crate::solver::DEFAULT_SKIN,

@@ -436,6 +436,8 @@ pub struct Case {
     pub surface: Surface,
     /// Density diffusion in the continuity equation ([`crate::diffusion`]).
     pub density_diffusion: DensityDiffusion,
+    /// Corrections of the SPH operators.
+    pub corrections: Corrections,
     /// Neighbour lists.
     pub neighbours: Neighbours,
     /// What a run writes.
@@ -820,7 +822,8 @@ pub struct Time {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
     /// `θ` of the local acoustic limit `Δt ≤ θ / max_i c_i Σ_j V_j |∇_i W_ij|`, in
-    /// (0, 2]; `None` (left out) for the paper's step control
+    /// (0, 2]; 0 or `None` (left out) for the paper's step control, so that
+    /// `--set time.local_acoustic=0` switches off a limit a case file sets
     /// ([`crate::solver::TimeStepping::local_acoustic`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub local_acoustic: Option<f64>,
@@ -841,6 +844,27 @@ pub struct DensityDiffusion {
     pub kind: crate::diffusion::DensityDiffusionName,
     /// Its δ, dimensionless, in [0, 1]; Molteni & Colagrossi's 0.1 by default.
     pub delta: f64,
+}
+
+names! {
+    /// The kernel-gradient correction (`corrections.kernel_gradient`).
+    pub enum KernelGradientName {
+        /// The plain SPH gradient (the paper's).
+        None => "none",
+        /// Bonet & Lok (1999): the gradient renormalised by the moment matrix, so
+        /// that it is exact for linear fields; applied to the continuity equation
+        /// (see [`crate::physics::bonet_lok1999_continuity`]).
+        BonetLok1999 => "bonet_lok1999",
+    }
+}
+
+/// Corrections of the SPH operators (`[corrections]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Corrections {
+    /// The kernel-gradient correction of the continuity equation: `none` (the
+    /// paper's) or `bonet_lok1999`.
+    pub kernel_gradient: KernelGradientName,
 }
 
 /// Free-surface detection (Dilts 2000) and the treatment of surface particles:

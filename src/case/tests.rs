@@ -309,11 +309,11 @@ fn messages_name_the_key_and_the_rule() {
 
 #[test]
 fn the_local_acoustic_limit_is_refused_outside_its_range() {
-    for bad in ["0", "-0.5", "2.5"] {
+    for bad in ["-0.5", "2.5"] {
         let err = Case::from_toml_str(&format!("[time]\nlocal_acoustic = {bad}\n")).unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("time.local_acoustic: must be in (0, 2]"),
+                .starts_with("time.local_acoustic: must be in (0, 2], or 0 for none"),
             "{err}"
         );
         assert_eq!(err.exit_code(), 2);
@@ -321,6 +321,8 @@ fn the_local_acoustic_limit_is_refused_outside_its_range() {
     let case = Case::from_toml_str("[time]\nlocal_acoustic = 0.5\n").expect("0.5 is allowed");
     assert_eq!(case.time.local_acoustic, Some(0.5));
     assert_eq!(Case::from_toml_str("").unwrap().time.local_acoustic, None);
+    // 0 is "none", so that `--set` can switch off a limit a case file sets.
+    Case::from_toml_str("[time]\nlocal_acoustic = 0\n").expect("0 is allowed");
 }
 
 #[test]

@@ -111,8 +111,9 @@ impl Case {
             check(
                 "time.local_acoustic",
                 theta,
-                theta > 0.0 && theta <= 2.0,
-                "in (0, 2] (0.5 is the tested value; leave the key out for the paper's step control)",
+                (0.0..=2.0).contains(&theta),
+                "in (0, 2], or 0 for none (0.5 is the tested value; 0 or the key left out gives the \
+                 paper's step control)",
             )?;
         }
         if t.viscous_step == ViscousStepName::Implicit && self.viscosity != ViscosityName::Laplacian
