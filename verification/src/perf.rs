@@ -67,6 +67,8 @@ impl Work {
 /// One dam-break run.
 #[derive(Clone, Debug, Serialize)]
 pub struct PerfRow {
+    /// 2 or 3.
+    pub dimension: usize,
     /// "coarse", "medium" or "fine".
     pub preset: String,
     /// "shipped" or "wcsph" ([`Work`]).
@@ -87,6 +89,9 @@ pub struct PerfRow {
     pub solver_seconds: f64,
     /// `(fluid + boundary) · steps / solver_seconds`.
     pub particle_steps_per_s: f64,
+    /// `fluid · steps / solver_seconds`: the fluid's share, which is what a run
+    /// advances (in 3-D the walls hold twice as many particles as the fluid).
+    pub fluid_particle_steps_per_s: f64,
     /// Neighbour-list entries evaluated per second of solver time.
     pub interactions_per_s: f64,
     /// Mean neighbour-list entries per particle and step.
@@ -128,6 +133,22 @@ pub struct ScalingRow {
     pub bytes_per_particle: f64,
 }
 
+/// The shipped physics against the peers' work on the same dam break: how much of
+/// plain WCSPH's rate the paper's method keeps.
+#[derive(Clone, Debug, Serialize)]
+pub struct WorkRatio {
+    /// 2 or 3.
+    pub dimension: usize,
+    /// The preset.
+    pub preset: String,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Interactions per second of the shipped run over those of the wcsph run.
+    pub shipped_over_wcsph: f64,
+}
+
 /// The whole report.
 #[derive(Clone, Debug, Serialize)]
 pub struct PerfReport {
@@ -142,6 +163,8 @@ pub struct PerfReport {
     pub load_before: Option<String>,
     /// The dam-break runs.
     pub rows: Vec<PerfRow>,
+    /// For each dam break run in both works, shipped over wcsph ([`ratios()`]).
+    pub ratios: Vec<WorkRatio>,
     /// The lattice runs.
     pub scaling: Vec<ScalingRow>,
     /// Peak resident set of the whole process (`VmHWM`) at the end \[bytes\], where
@@ -154,8 +177,12 @@ pub struct PerfReport {
 pub struct PerfOptions {
     /// Simulated end time of the dam breaks \[s\].
     pub end_time: f64,
-    /// Presets to run.
+    /// Presets to run (2-D).
     pub presets: Vec<String>,
+    /// Presets of the 3-D dam break (f64 only; none: no 3-D rows).
+    pub presets_3d: Vec<String>,
+    /// Simulated end time of the 3-D dam breaks \[s\].
+    pub end_time_3d: f64,
     /// Thread counts to run.
     pub threads: Vec<usize>,
     /// The physics to run each dam break with.
@@ -169,12 +196,15 @@ pub struct PerfOptions {
 }
 
 impl PerfOptions {
-    /// The default report: every preset, 1 and 2 threads, to 0.1 s; lattices of
-    /// 10⁴, 10⁵, 10⁶ (2-D) and 46³ ≈ 10⁵, 100³ = 10⁶ (3-D) particles.
+    /// The default report: every preset, 1 and 2 threads, to 0.1 s; the coarse 3-D
+    /// dam break (94 852 fluid and 191 762 boundary particles) to 0.01 s; lattices
+    /// of 10⁴, 10⁵, 10⁶ (2-D) and 46³ ≈ 10⁵, 100³ = 10⁶ (3-D) particles.
     pub fn standard(scratch: impl Into<PathBuf>) -> Self {
         Self {
             end_time: 0.1,
             presets: ["coarse", "medium", "fine"].map(String::from).to_vec(),
+            presets_3d: vec!["coarse".into()],
+            end_time_3d: 0.01,
             threads: vec![1, 2],
             works: vec![Work::Shipped, Work::Wcsph],
             sites_2d: vec![100, 316, 1000],
@@ -185,11 +215,12 @@ impl PerfOptions {
 }
 
 impl PerfOptions {
-    /// A quick look (seconds, not minutes): the coarse preset only, lattices of 10⁴
-    /// (2-D) and 22³ (3-D) particles.
+    /// A quick look (seconds, not minutes): the coarse preset only, the 3-D dam
+    /// break to 0.001 s, lattices of 10⁴ (2-D) and 22³ (3-D) particles.
     pub fn quick(scratch: impl Into<PathBuf>) -> Self {
         Self {
             presets: vec!["coarse".into()],
+            end_time_3d: 0.001,
             sites_2d: vec![100],
             sites_3d: vec![22],
             ..Self::standard(scratch)
@@ -197,13 +228,15 @@ impl PerfOptions {
     }
 }
 
-/// Runs the dam break at `preset` in `precision` on `threads` threads to `end_time`
-/// with the physics of `work`, writing its frames under `scratch`.
+/// Runs the dam break in `dimension` (2 or 3) at `preset` in `precision` on
+/// `threads` threads to `end_time` with the physics of `work`, writing its frames
+/// under `scratch`.
 ///
 /// # Errors
 /// [`RunError`] when the case cannot be built, the run diverges or a frame cannot be
 /// written.
 pub fn dam_break_row(
+    dimension: usize,
     preset: &str,
     precision: &str,
     threads: usize,
@@ -212,6 +245,7 @@ pub fn dam_break_row(
     scratch: &Path,
 ) -> Result<PerfRow, RunError> {
     let mut overrides: Vec<(String, String)> = [
+        ("dimension", dimension.to_string()),
         ("resolution.preset", preset.to_string()),
         ("precision", precision.to_string()),
         ("time.end", end_time.to_string()),
@@ -224,7 +258,10 @@ pub fn dam_break_row(
             .map(|(k, v)| (k.to_string(), v.to_string())),
     );
     let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)?;
-    let dir = scratch.join(format!("{preset}-{precision}-{threads}-{}", work.name()));
+    let dir = scratch.join(format!(
+        "{dimension}d-{preset}-{precision}-{threads}-{}",
+        work.name()
+    ));
     let mut row = time_dam_break(&case, threads, &dir)?;
     row.preset = preset.into();
     row.work = work.name().into();
@@ -244,6 +281,7 @@ fn time_dam_break(case: &Case, threads: usize, dir: &Path) -> Result<PerfRow, Ru
     let n = facts.fluid_particles + facts.boundary_particles;
     let seconds = outcome.solver_seconds.max(1e-9);
     Ok(PerfRow {
+        dimension: facts.dimension,
         preset: String::new(),
         work: String::new(),
         precision: facts.precision.into(),
@@ -254,6 +292,7 @@ fn time_dam_break(case: &Case, threads: usize, dir: &Path) -> Result<PerfRow, Ru
         end_time: sim.time(),
         solver_seconds: outcome.solver_seconds,
         particle_steps_per_s: n as f64 * c.steps as f64 / seconds,
+        fluid_particle_steps_per_s: facts.fluid_particles as f64 * c.steps as f64 / seconds,
         interactions_per_s: c.pair_interactions as f64 / seconds,
         neighbours_per_particle: c.pair_interactions as f64
             / (c.steps.max(1) as f64 * n.max(1) as f64),
@@ -350,23 +389,31 @@ pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
         .ok()
         .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
     let mut rows = Vec::new();
+    let runs_2d = opts
+        .presets
+        .iter()
+        .flat_map(|p| ["f64", "f32"].map(|precision| (2, p.as_str(), precision, opts.end_time)));
+    let runs_3d = opts
+        .presets_3d
+        .iter()
+        .map(|p| (3, p.as_str(), "f64", opts.end_time_3d));
+    let runs: Vec<_> = runs_2d.chain(runs_3d).collect();
     for &work in &opts.works {
-        for preset in &opts.presets {
-            for precision in ["f64", "f32"] {
-                for &threads in &opts.threads {
-                    eprintln!(
-                        "verify: perf dam break {} {preset} {precision} {threads} thread(s) ...",
-                        work.name()
-                    );
-                    rows.push(dam_break_row(
-                        preset,
-                        precision,
-                        threads,
-                        work,
-                        opts.end_time,
-                        &opts.scratch,
-                    )?);
-                }
+        for &(dimension, preset, precision, end_time) in &runs {
+            for &threads in &opts.threads {
+                eprintln!(
+                    "verify: perf dam break {} {dimension}-D {preset} {precision} {threads} thread(s) ...",
+                    work.name()
+                );
+                rows.push(dam_break_row(
+                    dimension,
+                    preset,
+                    precision,
+                    threads,
+                    work,
+                    end_time,
+                    &opts.scratch,
+                )?);
             }
         }
     }
@@ -390,10 +437,35 @@ pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
         available_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
         simd: sphlab::simd::Simd::Auto.active().into(),
         load_before,
+        ratios: ratios(&rows),
         rows,
         scaling,
         peak_rss_bytes: peak_rss(),
     })
+}
+
+/// Shipped over wcsph interactions per second, for every dam break that `rows`
+/// holds in both works, in the rows' order.
+pub fn ratios(rows: &[PerfRow]) -> Vec<WorkRatio> {
+    let same_run = |a: &PerfRow, b: &PerfRow| {
+        (a.dimension, &a.preset, &a.precision, a.threads)
+            == (b.dimension, &b.preset, &b.precision, b.threads)
+    };
+    rows.iter()
+        .filter(|r| r.work == Work::Shipped.name())
+        .filter_map(|shipped| {
+            let wcsph = rows
+                .iter()
+                .find(|r| r.work == Work::Wcsph.name() && same_run(r, shipped))?;
+            Some(WorkRatio {
+                dimension: shipped.dimension,
+                preset: shipped.preset.clone(),
+                precision: shipped.precision.clone(),
+                threads: shipped.threads,
+                shipped_over_wcsph: shipped.interactions_per_s / wcsph.interactions_per_s,
+            })
+        })
+        .collect()
 }
 
 fn peak_rss() -> Option<u64> {
@@ -426,18 +498,19 @@ pub fn markdown(r: &PerfReport) -> String {
         r.simd,
         r.load_before.as_deref().unwrap_or("unknown"),
     );
-    md += "| work | preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";
+    md += "| work | D | preset | precision | threads | fluid + boundary | steps | M particle-steps/s | M fluid particle-steps/s | M interactions/s | neighbours | neighbours s | forces s | integration s | output s | bytes/particle |";
     for (name, _) in PEERS {
         md += &format!(" × {name} |");
     }
-    md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|";
+    md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|";
     md += &"---|".repeat(PEERS.len());
     md += "\n";
     for row in &r.rows {
         let p = &row.phase_seconds;
         md += &format!(
-            "| {} | {} | {} | {} | {} + {} | {} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
+            "| {} | {} | {} | {} | {} | {} + {} | {} | {:.2} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
             row.work,
+            row.dimension,
             row.preset,
             row.precision,
             row.threads,
@@ -445,6 +518,7 @@ pub fn markdown(r: &PerfReport) -> String {
             row.boundary_particles,
             row.steps,
             row.particle_steps_per_s / 1e6,
+            row.fluid_particle_steps_per_s / 1e6,
             row.interactions_per_s / 1e6,
             row.neighbours_per_particle,
             p.neighbours,
@@ -458,11 +532,23 @@ pub fn markdown(r: &PerfReport) -> String {
         }
         md += "\n";
     }
-    md += "\nThe peers' numbers are those quoted in issue 6 (2 threads, ~15 000 fluid \
-           particles); compare them with the 2-thread rows.\n";
+    md += "\nThe peers' numbers are those quoted in issue 6 (2-D, 2 threads, ~15 000 \
+           fluid particles); compare them with the 2-D 2-thread rows.\n";
+    if !r.ratios.is_empty() {
+        md += "\n## Shipped over wcsph\n\nInteractions per second of the shipped run over \
+               those of the wcsph run of the same dam break.\n\n\
+               | D | preset | precision | threads | shipped / wcsph |\n|---|---|---|---|---|\n";
+        for q in &r.ratios {
+            md += &format!(
+                "| {} | {} | {} | {} | {:.2} |\n",
+                q.dimension, q.preset, q.precision, q.threads, q.shipped_over_wcsph
+            );
+        }
+    }
     let find = |work: &str, preset: &str, precision: &str, threads: usize| {
         r.rows.iter().find(|row| {
-            row.work == work
+            row.dimension == 2
+                && row.work == work
                 && row.preset == preset
                 && row.precision == precision
                 && row.threads == threads
