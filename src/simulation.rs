@@ -106,6 +106,9 @@ pub struct Diagnostics {
     pub front_x: f64,
     /// Fluid particles flagged as free surface at the latest detection.
     pub surface_particles: usize,
+    /// Fluid particles free-surface detection tested, and knew to be interior
+    /// without a test, since this simulation was built or resumed.
+    pub surface_tests: crate::surface::DetectionCounts,
 }
 
 /// A wall taken out of a run at its `remove_at` (see [`crate::boundary::Motion`]).
@@ -342,6 +345,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Simulation for Typed<
             energy: s.energy(),
             front_x: front_x(s, self.front_height),
             surface_particles: s.surface_particles(),
+            surface_tests: s.surface_tests(),
             ..Diagnostics::default()
         };
         for i in 0..p.n_fluid {

@@ -814,6 +814,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         saved.density_diffusion = self.density_diffusion;
         saved.corrected_continuity = self.corrected_continuity;
         saved.detector = std::mem::take(&mut self.detector);
+        saved.detector.forget();
         *self = saved;
         Ok(())
     }
@@ -888,7 +889,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             periodic,
         };
         let lists = &neighbours.chunks;
-        par.install(|| detector.detect(&input, lists, fresh));
+        let anchor = neighbours.anchor();
+        par.install(|| detector.detect_since(&input, lists, anchor, fresh));
         apply_surface_flags(par, physics.eos, fresh, p);
     }
 
@@ -896,6 +898,13 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// returns the smallest of them.
     fn apply_surface_smoothing_lengths(&mut self) -> T {
         surface_smoothing_lengths(&self.par, self.surface.h_factor, &mut self.particles)
+    }
+
+    /// How many fluid particles free-surface detection has tested so far, and how
+    /// many it knew to be interior without a test
+    /// ([`Dilts2000::detect_since`]).
+    pub fn surface_tests(&self) -> crate::surface::DetectionCounts {
+        self.detector.tests
     }
 
     /// Fluid particles flagged as free surface at the latest detection (0 when
@@ -948,6 +957,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         }
         if self.surface.detect {
             if !self.surface_active || self.surface.due(self.steps) {
+                if !self.surface_active {
+                    self.detector.forget();
+                }
                 self.surface_active = true;
                 self.detect_surface();
             }

@@ -48,6 +48,16 @@
 //! 22.6° at `s = 1.3`). Consecutive spiral points are neighbours on the sphere, so the
 //! ball that covered the previous point is tried first and usually covers the next.
 //!
+//! ## Interior particles are not tested again until they could have changed
+//! A particle found interior keeps a budget: half the smallest margin by which its
+//! sample points lie inside their balls (in 2-D: a margin its circle is shown to be
+//! covered with, by a test with shrunk discs), less how far the particles had moved
+//! from the neighbour lists' build at the test. While every particle stays within that
+//! budget of its position at the build, no separation can have changed enough to
+//! uncover a point, so the particle is interior without a test
+//! ([`Dilts2000::detect_since`] gives the proof). The flags are exactly those of a
+//! full test; only the work differs.
+//!
 //! ## Cost and determinism
 //! One gather over the neighbour lists, in the lists' fixed chunks, in parallel; each
 //! particle writes only its own flag, so the result does not depend on the number of
@@ -66,6 +76,18 @@ use rayon::prelude::*;
 
 /// Number of directions sampling the sphere in 3-D (covering radius 10.3°).
 pub const DIRECTIONS_3D: usize = 192;
+
+/// 3-D: the margin, as a fraction of `r_i`, that the search for a ball holding a
+/// sample point aims for when budgets are kept ([`Dilts2000::detect_since`]). Where
+/// it is reached, a particle tested right after a build keeps its budget (`0.15
+/// r_i`) until the lists are built again, after a move of `0.1425 h` (the default
+/// skin), for `h ≤ 1.05 r_i`. On a cubic lattice with `h = 1.3 dx` the deepest
+/// cover of every point is `0.36 r_i`.
+const MARGIN_3D: f64 = 0.3;
+
+/// 2-D: the margin, as a fraction of `r_i`, by which the discs are shrunk in the test
+/// that gives an interior particle its budget ([`Dilts2000::detect_since`]).
+const MARGIN_2D: f64 = 0.4;
 
 /// The surface treatment of SPEC §7: detection, zero pressure and an enlarged
 /// smoothing length `h* = h_factor · h0` for surface particles.
@@ -135,8 +157,8 @@ struct Scratch<T: Real, const D: usize> {
     arcs: Vec<[T; 2]>,
     /// 2-D: the discs of one batch of [`Discs::cover`].
     discs: Discs<T>,
-    /// 3-D: `x_j − x_i` and `r_j²` of the balls that reach the sphere.
-    balls: Vec<(Vector<T, D>, T)>,
+    /// 3-D: the balls that reach the sphere.
+    balls: Vec<Ball<T, D>>,
 }
 
 /// The Dilts (2000) free-surface detector: exact arc coverage in 2-D, a fixed set of
@@ -148,6 +170,48 @@ pub struct Dilts2000<T: Real, const D: usize> {
     pub simd: Simd,
     directions: Vec<Vector<T, D>>,
     scratch: Vec<Scratch<T, D>>,
+    /// Per fluid particle (to the end of its chunk): how far every particle may
+    /// still move from the anchor before this particle must be tested again
+    /// (negative: test it next time).
+    budget: Vec<T>,
+    /// The anchor's build the budgets count from (`None`: no budgets).
+    anchor_build: Option<u64>,
+    /// The particle and fluid counts the budgets were recorded for.
+    budget_shape: (usize, usize),
+    /// Fluid particles tested, and skipped because their budget held, so far.
+    pub tests: DetectionCounts,
+}
+
+/// How many fluid particles [`Dilts2000`] tested, and how many it skipped because
+/// their interior was proven to last (3-D; see [`Dilts2000::detect_since`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DetectionCounts {
+    /// Fluid particles whose sphere was tested.
+    pub tested: u64,
+    /// Fluid particles known to be interior without a test.
+    pub skipped: u64,
+}
+
+impl DetectionCounts {
+    /// `skipped` as a percentage of all the particles looked at (0 for none).
+    pub fn skipped_percent(&self) -> f64 {
+        let all = self.tested + self.skipped;
+        if all == 0 {
+            0.0
+        } else {
+            100.0 * self.skipped as f64 / all as f64
+        }
+    }
+}
+
+/// Positions that every particle's displacement is measured from: the neighbour
+/// lists' build ([`crate::neighbours::Neighbours::anchor`]), numbered by the build.
+#[derive(Clone, Copy, Debug)]
+pub struct Anchor<'a, T: Real, const D: usize> {
+    /// Each particle's position at the build, in the particles' current order.
+    pub x: &'a [Vector<T, D>],
+    /// Which build; budgets from another build are void.
+    pub build: u64,
 }
 
 impl<T: Real, const D: usize> Default for Dilts2000<T, D> {
@@ -161,13 +225,14 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;
         self.directions.capacity() * size_of::<Vector<T, D>>()
+            + self.budget.capacity() * size_of::<T>()
             + self.scratch.capacity() * size_of::<Scratch<T, D>>()
             + self
                 .scratch
                 .iter()
                 .map(|s| {
                     s.arcs.capacity() * size_of::<[T; 2]>()
-                        + s.balls.capacity() * size_of::<(Vector<T, D>, T)>()
+                        + s.balls.capacity() * size_of::<Ball<T, D>>()
                 })
                 .sum::<usize>()
     }
@@ -184,7 +249,17 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
             simd: Simd::Auto,
             directions,
             scratch: Vec::new(),
+            budget: Vec::new(),
+            anchor_build: None,
+            budget_shape: (0, 0),
+            tests: DetectionCounts::default(),
         }
+    }
+
+    /// Forgets every budget, so that the next detection tests every particle: for
+    /// when positions changed in a way the anchor does not record.
+    pub fn forget(&mut self) {
+        self.anchor_build = None;
     }
 
     /// The unit directions that sample the sphere (3-D; empty in 2-D).
@@ -198,84 +273,249 @@ impl<T: Real, const D: usize> Dilts2000<T, D> {
     /// [`Neighbours::chunks`](crate::neighbours::Neighbours::chunks), built with
     /// smoothing lengths at least `radius` and a support of at least `2h`.
     ///
-    /// Runs on the current rayon pool.
+    /// Runs on the current rayon pool. Tests every fluid particle and forgets the
+    /// budgets of [`Self::detect_since`].
     pub fn detect(
         &mut self,
         input: &SurfaceInput<'_, T, D>,
         lists: &[ChunkNeighbours],
         surface: &mut [bool],
     ) {
+        self.detect_since(input, lists, None, surface);
+    }
+
+    /// [`Self::detect`], with the same flags, but a fluid particle found interior is
+    /// not tested again while no particle can have moved far enough from `anchor`
+    /// to open a gap in its circle (sphere).
+    ///
+    /// **Why the flags are the same.** When particle `i` is found interior, each
+    /// sample point `x_i + r_i u` lies in some neighbour's ball `|p − x_j| ≤ r_j`;
+    /// the test records the smallest margin `s_i = min_u (r_j − |p − x_j|)` over the
+    /// points, and `M_c`, the largest distance of any particle from its anchor
+    /// position at that moment. At a later detection with the largest distance `M`,
+    /// every particle is within `M_c + M` of where it was at the test, so each
+    /// separation `x_j − x_i` has changed by at most `2 (M_c + M)`, and every point
+    /// is still inside the same ball while `2 (M_c + M) < s_i`. The particle is then
+    /// interior without a test. The margin is taken as `σ / 2 r_j` from `σ = r_j² −
+    /// |p − x_j|²` (a lower bound of `r_j − |p − x_j|`), less a round-off allowance
+    /// of `64 ε r_i`. A particle next to a covering wall box
+    /// ([`SurfaceInput::walls_cover`]) gets no margin and is tested every time.
+    ///
+    /// **2-D.** The exact arc test gives no margin, so the particle is first tested
+    /// with every disc shrunk by `m = 0.4 r_i`: covered so, each point of the
+    /// circle lies at least `m` inside a full disc, and the same argument holds with
+    /// `s_i = m` (less `4 √ε r_i` for the test's gap tolerance). A particle that
+    /// fails it gets the exact test and no budget. With covering wall boxes every
+    /// particle gets the exact test only.
+    ///
+    /// Budgets are kept per particle and void when the anchor's build changes, when
+    /// `anchor` is `None` or does not match the particles, and after
+    /// [`Self::forget`]; a distance that is not finite voids them too. Which
+    /// particles are skipped depends on the positions only, never on the thread
+    /// count. Without an anchor this is [`Self::detect`], at its cost.
+    ///
+    /// On entry `surface` should hold the flags of the previous call: a particle
+    /// flagged then gets the plain test at once, without the search for a margin
+    /// (it seldom has one). The flags written do not depend on what it held.
+    pub fn detect_since(
+        &mut self,
+        input: &SurfaceInput<'_, T, D>,
+        lists: &[ChunkNeighbours],
+        anchor: Option<Anchor<'_, T, D>>,
+        surface: &mut [bool],
+    ) {
         if self.scratch.len() < lists.len() {
             self.scratch.resize_with(lists.len(), Scratch::default);
         }
+        let n = input.x.len();
+        let shape = (n, input.n_fluid);
+        let anchor = anchor.filter(|a| a.x.len() == n);
+        let moved = anchor.and_then(|a| largest_displacement(input.x, a.x, input.periodic));
+        let budgets = Budgets {
+            keep: moved.is_some() && (D == 3 || !input.walls_cover),
+            moved: moved.unwrap_or(T::zero()),
+            valid: moved.is_some()
+                && self.anchor_build == anchor.map(|a| a.build)
+                && self.budget_shape == shape,
+        };
+        self.anchor_build = moved.and(anchor.map(|a| a.build));
+        self.budget_shape = shape;
+        // Only the chunks that hold fluid particles are tested; the rest are walls.
+        let fluid_end = (input.n_fluid.div_ceil(CHUNK) * CHUNK).min(n);
+        let (surface, walls) = surface.split_at_mut(fluid_end.min(surface.len()));
+        walls.fill(false);
+        self.budget.resize(fluid_end, -T::one());
         let directions = &self.directions;
         let wide = self.simd.allows_wide();
-        surface
+        let (tested, skipped) = surface
             .par_chunks_mut(CHUNK)
+            .zip(self.budget.par_chunks_mut(CHUNK))
             .zip(lists.par_iter())
             .zip(self.scratch.par_iter_mut())
             .enumerate()
             .with_max_len(1)
-            .for_each(|(c, ((flags, list), scratch))| {
-                let chunk = (c, flags, list, scratch);
-                flag_chunk_copies(wide, input, chunk, directions);
-            });
+            .map(|(c, (((flags, budget), list), scratch))| {
+                let chunk = Chunk {
+                    c,
+                    flags,
+                    budget,
+                    list,
+                    scratch,
+                };
+                flag_chunk_copies(wide, input, chunk, directions, budgets)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        self.tests.tested += tested;
+        self.tests.skipped += skipped;
     }
+}
+
+/// The largest distance (minimum image) of a particle from its anchor position, or
+/// `None` when one is not finite.
+fn largest_displacement<T: Real, const D: usize>(
+    x: &[Vector<T, D>],
+    anchor: &[Vector<T, D>],
+    periodic: &Periodicity<T, D>,
+) -> Option<T> {
+    // A NaN fails `<=` and is kept, so it reaches the final check.
+    let larger = |a: T, b: T| if b <= a { a } else { b };
+    let largest = x
+        .par_chunks(CHUNK)
+        .zip(anchor.par_chunks(CHUNK))
+        .map(|(xs, ax)| {
+            xs.iter().zip(ax).fold(T::zero(), |m, (xi, ai)| {
+                larger(m, periodic.separation(xi, ai).norm_squared())
+            })
+        })
+        .reduce(T::zero, larger);
+    largest.is_finite().then(|| largest.sqrt())
+}
+
+/// What one detection does with the budgets of [`Dilts2000::detect_since`].
+#[derive(Clone, Copy)]
+struct Budgets<T> {
+    /// The largest distance of any particle from its anchor position now.
+    moved: T,
+    /// Whether the stored budgets count from this anchor.
+    valid: bool,
+    /// Whether budgets are worth recording (there is an anchor; in 2-D, no wall box
+    /// covers).
+    keep: bool,
+}
+
+/// The particles of chunk `c` of one detection: their flags, budgets, neighbour
+/// lists and the chunk's scratch space.
+struct Chunk<'a, T: Real, const D: usize> {
+    c: usize,
+    flags: &'a mut [bool],
+    budget: &'a mut [T],
+    list: &'a ChunkNeighbours,
+    scratch: &'a mut Scratch<T, D>,
 }
 
 simd_copies! {
     /// [`flag_chunk_any`] for one chunk, in its AVX2 copy where `wide` allows it.
     fn flag_chunk_copies[T: Real, const D: usize](
         input: &SurfaceInput<'_, T, D>,
-        chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+        chunk: Chunk<'_, T, D>,
         directions: &[Vector<T, D>],
-    ) where [] { flag_chunk_any::<T, D> }
+        budgets: Budgets<T>,
+    ) -> (u64, u64) where [] { flag_chunk_any::<T, D> }
 }
 
 /// [`flag_chunk`] with the separation for the input's periodic axes.
 #[inline(always)]
 fn flag_chunk_any<T: Real, const D: usize>(
     input: &SurfaceInput<'_, T, D>,
-    chunk: (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+    chunk: Chunk<'_, T, D>,
     directions: &[Vector<T, D>],
-) {
+    budgets: Budgets<T>,
+) -> (u64, u64) {
     // Without periodic axes the separation is a plain difference, with no test per
     // axis and neighbour.
     if input.periodic.any() {
-        flag_chunk(input, chunk, directions, |a, b| {
+        flag_chunk(input, chunk, directions, budgets, |a, b| {
             input.periodic.separation(a, b)
-        });
+        })
     } else {
-        flag_chunk(input, chunk, directions, |a, b| a - b);
+        flag_chunk(input, chunk, directions, budgets, |a, b| a - b)
     }
 }
 
-/// [`Dilts2000::detect`] for the particles of chunk `c`: `flags` are theirs,
-/// `list` their neighbours. `separation` gives `x_i − x_j` (minimum image on
-/// periodic axes).
+/// [`Dilts2000::detect_since`] for the particles of one chunk. `separation` gives
+/// `x_i − x_j` (minimum image on periodic axes). Returns how many fluid particles
+/// it tested and how many it skipped.
 #[inline(always)]
 fn flag_chunk<T: Real, const D: usize>(
     input: &SurfaceInput<'_, T, D>,
-    (c, flags, list, scratch): (usize, &mut [bool], &ChunkNeighbours, &mut Scratch<T, D>),
+    chunk: Chunk<'_, T, D>,
     directions: &[Vector<T, D>],
+    budgets: Budgets<T>,
     separation: impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
-) {
-    for (k, flag) in flags.iter_mut().enumerate() {
+) -> (u64, u64) {
+    let Chunk {
+        c,
+        flags,
+        budget,
+        list,
+        scratch,
+    } = chunk;
+    let (mut tested, mut skipped) = (0, 0);
+    for (k, (flag, budget)) in flags.iter_mut().zip(budget).enumerate() {
         let i = c * CHUNK + k;
-        *flag = i < input.n_fluid
-            && if D == 2 {
-                uncovered_arc(input, i, list.of(k), scratch, &separation)
+        if i >= input.n_fluid {
+            *flag = false;
+            continue;
+        }
+        if budgets.valid && budgets.moved < *budget {
+            *flag = false;
+            skipped += 1;
+            continue;
+        }
+        tested += 1;
+        // A particle on the surface at the previous detection seldom has a margin,
+        // so it gets the plain test at once.
+        let aim = budgets.keep && !*flag;
+        *flag = if D == 2 {
+            // First with every disc shrunk by the margin: covered so, the circle stays
+            // covered by the full discs while the budget lasts.
+            let margin = T::lit(MARGIN_2D) * input.radius[i];
+            let list = list.of(k);
+            if aim && !uncovered_arc(input, i, list, scratch, &separation, margin) {
+                let allowance = T::lit(4.0) * gap_tolerance::<T>() * input.radius[i];
+                *budget = (margin - allowance) * T::lit(0.5) - budgets.moved;
+                false
             } else {
-                uncovered_direction(
-                    input,
-                    i,
-                    list.of(k),
-                    directions,
-                    &mut scratch.balls,
-                    &separation,
-                )
+                *budget = -T::one();
+                uncovered_arc(input, i, list, scratch, &separation, T::zero())
+            }
+        } else {
+            let target = if aim {
+                T::lit(MARGIN_3D) * input.radius[i]
+            } else {
+                T::zero()
             };
+            match uncovered_direction(
+                input,
+                i,
+                list.of(k),
+                directions,
+                target,
+                &mut scratch.balls,
+                &separation,
+            ) {
+                Some(margin) => {
+                    *budget = margin * T::lit(0.5) - budgets.moved;
+                    false
+                }
+                None => {
+                    *budget = -T::one();
+                    true
+                }
+            }
+        };
     }
+    (tested, skipped)
 }
 
 /// Directions on the generalised spiral of Rakhmanov, Saff & Zhou (1994): heights
@@ -616,6 +856,7 @@ fn uncovered_arc<T: Real, const D: usize>(
     neighbours: &[u32],
     scratch: &mut Scratch<T, D>,
     separation: &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
+    shrink: T,
 ) -> bool {
     let x_i = input.x[i];
     let r_i = input.radius[i];
@@ -631,7 +872,7 @@ fn uncovered_arc<T: Real, const D: usize>(
             let j = j as usize;
             // x_j − x_i, the direction from i to the covering disc.
             let x_ji = separation(&input.x[j], &x_i);
-            let (dx, dy, r_j) = (x_ji[0], x_ji[1], input.radius[j]);
+            let (dx, dy, r_j) = (x_ji[0], x_ji[1], (input.radius[j] - shrink).max(T::zero()));
             let d2 = dx * dx + dy * dy;
             if (d2 < r_i * r_i) != near {
                 continue;
@@ -733,19 +974,42 @@ fn wall_arcs<T: Real, const D: usize>(
     false
 }
 
+/// 3-D: a neighbour's ball that reaches the sphere.
+#[derive(Clone, Copy, Debug)]
+struct Ball<T: Real, const D: usize> {
+    /// `x_j − x_i`.
+    x: Vector<T, D>,
+    /// `r_j²`.
+    r2: T,
+    /// `1 / 2 r_j`: `σ / 2 r_j` is a lower bound of the margin `r_j − |p − x_j|`
+    /// from `σ = r_j² − |p − x_j|²`.
+    half_inverse: T,
+    /// The `σ` of the target margin.
+    target: T,
+}
+
 /// 3-D (any D): whether some sample point `x_i + r_i u` of particle `i`'s sphere lies
-/// in no neighbour's ball (nor, when they cover, in a wall).
+/// in no neighbour's ball (nor, when they cover, in a wall): `None` when one does,
+/// else the smallest margin by which the points lie inside their balls (0 where a
+/// wall covers), less round-off (see [`Dilts2000::detect_since`]).
+///
+/// For each point the ball that held the previous one is tried first, then the
+/// others in list order; the first that holds the point by at least `target` (a
+/// length) is taken, else the one that holds it deepest. With `target = 0` that is
+/// the first ball that holds it at all, the cheapest search.
 #[inline(always)]
 fn uncovered_direction<T: Real, const D: usize>(
     input: &SurfaceInput<'_, T, D>,
     i: usize,
     neighbours: &[u32],
     directions: &[Vector<T, D>],
-    balls: &mut Vec<(Vector<T, D>, T)>,
+    target: T,
+    balls: &mut Vec<Ball<T, D>>,
     separation: &impl Fn(&Vector<T, D>, &Vector<T, D>) -> Vector<T, D>,
-) -> bool {
+) -> Option<T> {
     let x_i = input.x[i];
     let r_i = input.radius[i];
+    let round_off = T::lit(64.0) * T::EPSILON * r_i;
     balls.clear();
     for &j in neighbours {
         let j = j as usize;
@@ -758,34 +1022,60 @@ fn uncovered_direction<T: Real, const D: usize>(
         }
         let d = d2.sqrt();
         if d + r_i <= r_j {
-            return false;
+            return Some((r_j - d - r_i - round_off).max(T::zero()));
         }
         if d + r_j > r_i {
-            balls.push((x_ji, r_j * r_j));
+            balls.push(Ball {
+                x: x_ji,
+                r2: r_j * r_j,
+                half_inverse: T::lit(0.5) / r_j,
+                target: T::lit(2.0) * r_j * target,
+            });
         }
     }
     let mut last = 0;
+    // The smallest margin so far.
+    let mut margin = T::MAX;
     'directions: for u in directions {
         let p = u * r_i;
-        let covers = |ball: &(Vector<T, D>, T)| (p - ball.0).norm_squared() <= ball.1;
-        if balls.get(last).is_some_and(covers) {
-            continue;
+        let inside = |ball: &Ball<T, D>| ball.r2 - (p - ball.x).norm_squared();
+        if let Some(ball) = balls.get(last) {
+            let sigma = inside(ball);
+            if sigma >= ball.target {
+                margin = margin.min(sigma * ball.half_inverse);
+                continue;
+            }
         }
+        let mut deepest: Option<(usize, T)> = None;
         for (b, ball) in balls.iter().enumerate() {
-            if covers(ball) {
+            let sigma = inside(ball);
+            if sigma >= ball.target {
                 last = b;
+                margin = margin.min(sigma * ball.half_inverse);
                 continue 'directions;
             }
+            if sigma >= T::zero() {
+                let depth = sigma * ball.half_inverse;
+                if deepest.is_none_or(|(_, deepest)| depth > deepest) {
+                    deepest = Some((b, depth));
+                }
+            }
+        }
+        if let Some((b, depth)) = deepest {
+            last = b;
+            margin = margin.min(depth);
+            continue;
         }
         if input.walls_cover {
             let x = x_i + p;
             if input.walls.iter().any(|w| in_closed_box(w, &x)) {
+                margin = T::zero();
                 continue;
             }
         }
-        return true;
+        return None;
     }
-    false
+    Some((margin - round_off).max(T::zero()))
 }
 
 #[cfg(test)]

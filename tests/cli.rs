@@ -279,6 +279,7 @@ fn good_short_run_writes_every_output() {
         "energy_deviation_percent",
         "max_energy_deviation_percent",
         "surface_particles",
+        "surface_tests_skipped_percent",
     ] {
         assert!(
             summary.get(key).is_some(),
@@ -298,6 +299,8 @@ fn good_short_run_writes_every_output() {
     assert!(number("pair_interactions") > 0.0);
     assert!(number("threads") >= 1.0);
     assert_eq!(number("leaked_particles"), 0.0);
+    let skipped = number("surface_tests_skipped_percent");
+    assert!((0.0..=100.0).contains(&skipped), "skipped {skipped} %");
     assert_eq!(number("dimension"), 2.0);
     assert_eq!(summary["precision"], "f64");
     assert_eq!(summary["kernel"], "cubic_spline");

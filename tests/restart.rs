@@ -71,7 +71,11 @@ fn physics_of_summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
     let mut v: serde_json::Value = serde_json::from_str(&text).expect("JSON");
     let map = v.as_object_mut().unwrap();
-    map.retain(|k, _| !k.contains("second") && k != "threads");
+    // Timings, the thread count and the share of skipped surface tests (a resumed
+    // run tests every particle at its first detection) are costs, not physics.
+    map.retain(|k, _| {
+        !k.contains("second") && k != "threads" && k != "surface_tests_skipped_percent"
+    });
     v
 }
 

@@ -12,7 +12,10 @@
 //!   and h = 2 h0 (the others at h0), and flags a plausible fraction of its
 //!   particles; a PNG with the surface marked is written for a look;
 //! - along that dam break, Verlet lists that widen the candidates of new surface
-//!   particles instead of building hold the pairs of a fresh build at every step.
+//!   particles instead of building hold the pairs of a fresh build at every step;
+//! - the solver's detection, which does not test again particles whose interior is
+//!   proven to last, gives at every step of a 2-D and a 3-D dam break the flags of a
+//!   full test.
 
 use sphlab::boundary::{Morris1997, Wall};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
@@ -611,4 +614,99 @@ fn widened_lists_match_fresh_lists_along_the_dam_break() {
     );
     assert!(kept.widenings > 0, "no step widened the lists");
     assert!(builds < steps, "{builds} builds in {steps} steps");
+}
+
+/// Along a 3-D dam break (10 particles across the column, to t = 0.08 s), the
+/// solver's detection, which skips particles whose interior is proven to last, gives
+/// at every step exactly the flags of a full test of every particle on the same
+/// state (from lists built afresh for it), and does skip some.
+#[test]
+fn skipping_interior_particles_keeps_the_flags_in_3d() {
+    skipping_keeps_the_flags::<3>(10, 0.08);
+}
+
+/// As [`skipping_interior_particles_keeps_the_flags_in_3d`], in 2-D (20 particles
+/// across the column, to t = 0.3 s: the jet has hit the layer).
+#[test]
+fn skipping_interior_particles_keeps_the_flags_in_2d() {
+    skipping_keeps_the_flags::<2>(20, 0.3);
+}
+
+/// The dam break in `D` dimensions with `across` particles across the column, to
+/// `end` [s]: the solver's flags against a full test at every step.
+fn skipping_keeps_the_flags<const D: usize>(across: u32, end: f64) {
+    let overrides = [
+        ("dimension".to_string(), D.to_string()),
+        (
+            "resolution.particles_per_depth".to_string(),
+            across.to_string(),
+        ),
+        ("time.end".to_string(), end.to_string()),
+    ];
+    let case = Case::from_toml_str_with_overrides(DAM_BREAK_WET_BED, &overrides)
+        .expect("shipped case is valid");
+    let (mut solver, _) =
+        build_solver::<f64, D, CubicSpline, Morris1997>(&case, 2).expect("solver builds");
+    let end = case.time.end;
+    let support = CubicSpline::SUPPORT;
+    let mut steps = 0;
+    solver.in_pool(|s| {
+        let mut detector = Dilts2000::<f64, D>::new();
+        let mut grid = Neighbours::<f64, D>::default();
+        let mut full = Vec::new();
+        while s.time < end - 1e-12 {
+            let p = &s.particles;
+            let search = SearchInput {
+                x: &p.x,
+                h: &p.h,
+                n_fluid: p.n_fluid,
+                support,
+                periodic: &s.periodic,
+            };
+            grid.rebuild(search).expect("neighbour grid");
+            let input = SurfaceInput {
+                n_fluid: p.n_fluid,
+                x: &p.x,
+                radius: &p.h0,
+                walls: &s.walls,
+                walls_cover: false,
+                periodic: &s.periodic,
+            };
+            full.resize(p.len(), false);
+            detector.detect(&input, &grid.chunks, &mut full);
+            // By id: the step may reorder the particles before it detects.
+            let mut by_id = vec![false; p.id.iter().max().map_or(0, |&m| m as usize + 1)];
+            for i in 0..p.n_fluid {
+                by_id[p.id[i] as usize] = full[i];
+            }
+            let time = s.time;
+            s.step(end).expect("step");
+            steps += 1;
+            let p = &s.particles;
+            let full_of = |i: usize| by_id[p.id[i] as usize];
+            if let Some(i) = (0..p.n_fluid).find(|&i| p.surface[i] != full_of(i)) {
+                panic!(
+                    "step {steps} (t = {time} s): particle {} flagged {} by the solver, {} by \
+                     a full test",
+                    p.id[i],
+                    p.surface[i],
+                    full_of(i)
+                );
+            }
+        }
+    });
+    let counts = solver.surface_tests();
+    let surface = solver.surface_particles();
+    println!(
+        "{D}-D: {steps} steps: {} particle tests, {} skipped; {surface} of {} particles on the \
+         surface at the end",
+        counts.tested, counts.skipped, solver.particles.n_fluid
+    );
+    assert!(steps > 20, "only {steps} steps");
+    assert!(
+        counts.skipped > 0,
+        "no particle was skipped in {steps} steps ({} tests)",
+        counts.tested
+    );
+    assert!(surface > 0, "no surface particle");
 }

@@ -262,6 +262,18 @@ impl<T: Real, const D: usize> Neighbours<T, D> {
         Ok(build)
     }
 
+    /// The positions the Verlet candidates were built for, numbered by the build
+    /// ([`Self::builds`]): what free-surface detection measures displacements from
+    /// ([`crate::surface::Dilts2000::detect_since`]). `None` after
+    /// [`Self::invalidate`], after [`Self::rebuild`] and before the first build.
+    pub fn anchor(&self) -> Option<crate::surface::Anchor<'_, T, D>> {
+        let x = &self.verlet.built_x;
+        (!x.is_empty()).then_some(crate::surface::Anchor {
+            x,
+            build: self.builds,
+        })
+    }
+
     /// Forgets the Verlet lists, so the next [`Self::update`] builds the grid: for
     /// when the particles have been renumbered.
     pub fn invalidate(&mut self) {

@@ -234,6 +234,10 @@ pub struct RunSummary {
     pub front_x: f64,
     /// Fluid particles flagged as free surface at the end (0 without detection).
     pub surface_particles: usize,
+    /// Of the fluid particles free-surface detection looked at, the share it knew to
+    /// be interior without testing them \[%\] (since the start or the resume; 0
+    /// without detection; see [`crate::surface::Dilts2000::detect_since`]).
+    pub surface_tests_skipped_percent: f64,
     /// VTK frames written.
     pub frames: usize,
     /// PNG pictures written, relative to the output folder.
@@ -1038,6 +1042,7 @@ impl RunSummary {
             mean_speed: d.mean_speed,
             front_x: d.front_x,
             surface_particles: d.surface_particles,
+            surface_tests_skipped_percent: d.surface_tests.skipped_percent(),
             gate_stuck_particles: finished.gate_stuck_particles,
             frames: finished.frames,
             pictures: finished.pictures,

@@ -398,9 +398,11 @@ pub fn run(opts: &PerfOptions) -> Result<PerfReport, RunError> {
         .iter()
         .map(|p| (3, p.as_str(), "f64", opts.end_time_3d));
     let runs: Vec<_> = runs_2d.chain(runs_3d).collect();
-    for &work in &opts.works {
-        for &(dimension, preset, precision, end_time) in &runs {
-            for &threads in &opts.threads {
+    // The works of one run go one after the other, so that a ratio of the two sees
+    // the same machine load.
+    for &(dimension, preset, precision, end_time) in &runs {
+        for &threads in &opts.threads {
+            for &work in &opts.works {
                 eprintln!(
                     "verify: perf dam break {} {dimension}-D {preset} {precision} {threads} thread(s) ...",
                     work.name()
