@@ -182,6 +182,7 @@ pub fn build_solver<T: Real, const D: usize, K: Kernel, B: BoundaryModel>(
     solver.density_diffusion = case.density_diffusion.kind;
     solver.corrected_continuity =
         case.corrections.kernel_gradient == crate::case::KernelGradientName::BonetLok1999;
+    solver.free_slip = case.walls.slip == crate::case::SlipName::FreeSlip;
     solver.simd = match case.simd {
         SimdName::Auto => Simd::Auto,
         SimdName::Off => Simd::Off,

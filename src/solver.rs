@@ -618,6 +618,11 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     /// [`Self::density_diffusion`].
     #[serde(skip)]
     pub corrected_continuity: bool,
+    /// Free-slip walls (the case's `walls.slip = "free_slip"`) for a boundary model
+    /// that extrapolates the velocity in its wall pass ([`WallPass::free_slip`]);
+    /// no-slip by default.
+    #[serde(skip)]
+    pub free_slip: bool,
     /// Periodic axes.
     #[serde(skip)]
     pub periodic: Periodicity<T, D>,
@@ -742,6 +747,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             viscosity,
             density_diffusion: DensityDiffusionName::default(),
             corrected_continuity: false,
+            free_slip: false,
             periodic: Periodicity::default(),
             stepping,
             container: None,
@@ -797,8 +803,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// Replaces this solver's state by one [`Solver::save`] wrote for a solver of
     /// the same types built from the same case. What a checkpoint does not keep
     /// stays this solver's: the thread pool, the SIMD choice, the periodic axes, the
-    /// density-diffusion model and the free-surface detector's scratch. Nothing
-    /// changes on an error.
+    /// density-diffusion model, the kernel-gradient correction, the wall slip and
+    /// the free-surface detector's scratch. Nothing changes on an error.
     ///
     /// # Errors
     /// postcard's error when `bytes` are not such a state, or have bytes left over.
@@ -813,6 +819,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         saved.periodic = self.periodic;
         saved.density_diffusion = self.density_diffusion;
         saved.corrected_continuity = self.corrected_continuity;
+        saved.free_slip = self.free_slip;
         saved.detector = std::mem::take(&mut self.detector);
         saved.detector.forget();
         *self = saved;
@@ -996,7 +1003,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
         let (fluid_rho, rho) = p.rho.split_at_mut(n_fluid);
         let (fluid_p, pressure) = p.p.split_at_mut(n_fluid);
         let eos = self.physics.eos;
-        B::wall_pass::<T, D, K>(WallPass {
+        let par = std::sync::Arc::clone(&self.par);
+        let pass = WallPass {
             n_fluid,
             x: &p.x,
             m: &p.m,
@@ -1008,6 +1016,9 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             depth: &p.depth[n_fluid..],
             walls: &self.walls,
             body_force: self.physics.body_force,
+            motions: &self.motions,
+            time: self.time,
+            free_slip: self.free_slip,
             eos,
             rho,
             p: pressure,
@@ -1015,7 +1026,8 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             lists: &self.neighbours.chunks,
             periodic: &self.periodic,
             support: T::lit(K::SUPPORT),
-        });
+        };
+        par.install(|| B::wall_pass::<T, D, K>(pass));
         for i in n_fluid..p.len() {
             p.c[i] = eos
                 .pressure_and_sound_speed(p.rho[i], eos.stiffness_at(p.x[i][1]))

@@ -118,7 +118,7 @@ const FORCES: &str = r#"[{name = "floor_y", kind = "force", body = "floor", comp
 /// wall model with particles.
 #[test]
 fn a_resting_tank_s_walls_carry_its_weight_and_its_thrust() {
-    for boundary in ["morris", "dbc", "monaghan"] {
+    for boundary in ["morris", "dbc", "monaghan", "adami2012"] {
         resting_tank_forces(boundary);
     }
 }

@@ -12,10 +12,12 @@
 //! Guards that the slot is called before the force passes, that the time step keeps
 //! what it wrote (the equation of state does not overwrite the pressure, and walls
 //! move with their wall, not with the velocity the pass set), and that a tank with
-//! such walls settles to the hydrostatic state.
+//! such walls settles to the hydrostatic state. The shipped `Adami2012` is the same
+//! model for walls at rest; it is checked against this one to the bit, and its
+//! free-slip variant against the plug flow it must give in a channel.
 
-use sphlab::boundary::{BoundaryModel, WallPass};
-use sphlab::case::{Case, HYDROSTATIC_2D};
+use sphlab::boundary::{Adami2012, BoundaryModel, WallPass};
+use sphlab::case::{Case, HYDROSTATIC_2D, POISEUILLE};
 use sphlab::kernel::{CubicSpline, Kernel};
 use sphlab::setup::build_solver;
 use sphlab::{Real, Vector};
@@ -155,5 +157,88 @@ fn a_tank_with_shepard_walls_settles() {
         solver.leaked_particles(),
         0,
         "fluid particles left the tank"
+    );
+}
+
+/// The shipped `boundary = "adami2012"` is this file's model for walls at rest (no
+/// wall acceleration, no slip): the same bits in every particle field after 40 steps
+/// of the tank, on two threads against one.
+#[test]
+fn the_shipped_adami2012_is_the_model_written_here() {
+    let case = tank(1.0);
+    let (mut here, _) =
+        build_solver::<f64, 2, CubicSpline, ShepardWalls>(&case, 1).expect("solver builds");
+    let (mut shipped, _) =
+        build_solver::<f64, 2, CubicSpline, Adami2012>(&case, 2).expect("solver builds");
+    for _ in 0..40 {
+        here.step(1.0).expect("steps");
+        shipped.step(1.0).expect("steps");
+    }
+    let (a, b) = (&here.particles, &shipped.particles);
+    assert_eq!(here.time.to_bits(), shipped.time.to_bits(), "time");
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.rho), bits(&b.rho), "density");
+    assert_eq!(bits(&a.p), bits(&b.p), "pressure");
+    for i in 0..a.len() {
+        for k in 0..2 {
+            assert_eq!(a.x[i][k].to_bits(), b.x[i][k].to_bits(), "x of {i}");
+            assert_eq!(a.v[i][k].to_bits(), b.v[i][k].to_bits(), "v of {i}");
+        }
+    }
+}
+
+/// Free-slip Adami walls put no shear on a channel driven by a body force `F` along
+/// x: the fluid accelerates as a plug, `u = F t` at every height (Poiseuille's
+/// no-slip profile would give a peak of `F L² / 8ν` = 2.5e-5 m/s by 1 s here, an
+/// eighth of the plug's 2e-4 m/s). Checked at 0.5 s, 20 particles across.
+#[test]
+fn free_slip_adami_walls_let_a_channel_slide_as_a_plug() {
+    let overrides = [
+        ("boundary", "\"adami2012\""),
+        ("walls.slip", "\"free_slip\""),
+        ("time.end", "0.5"),
+        ("output.vtk", "false"),
+        ("output.png", "false"),
+    ]
+    .map(|(k, v)| (k.to_owned(), v.to_owned()));
+    let case = Case::from_toml_str_with_overrides(POISEUILLE, &overrides).expect("case is valid");
+    let (mut solver, _) =
+        build_solver::<f64, 2, CubicSpline, Adami2012>(&case, 1).expect("solver builds");
+    solver
+        .run_to(case.time.end)
+        .unwrap_or_else(|e| panic!("the channel diverged: {e}"));
+    let sphlab::case::Geometry::Channel(g) = &case.geometry else {
+        panic!("the Poiseuille case is a channel");
+    };
+    let plug = g.body_force * solver.time;
+    let p = &solver.particles;
+    let u: Vec<f64> = (0..p.n_fluid).map(|i| p.v[i][0]).collect();
+    let (lo, hi) = u
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &u| (lo.min(u), hi.max(u)));
+    let mean = u.iter().sum::<f64>() / u.len() as f64;
+    let spread = 100.0 * (hi - lo) / plug;
+    let off = 100.0 * (mean / plug - 1.0);
+    println!(
+        "free slip at t = {:.3} s: mean u {off:+.4} % of F t, spread (max - min) {spread:.4} % \
+         of F t",
+        solver.time
+    );
+    assert!(off.abs() < 1.0, "mean velocity {off:+.4} % off F t");
+    assert!(spread < 1.0, "velocity spread {spread:.4} % of F t");
+    // The no-slip walls of the same model hold the fluid back.
+    let overrides: Vec<(String, String)> = overrides
+        .into_iter()
+        .filter(|(k, _)| k != "walls.slip")
+        .collect();
+    let case = Case::from_toml_str_with_overrides(POISEUILLE, &overrides).expect("case is valid");
+    let (mut solver, _) =
+        build_solver::<f64, 2, CubicSpline, Adami2012>(&case, 1).expect("solver builds");
+    solver.run_to(case.time.end).expect("no-slip channel runs");
+    let p = &solver.particles;
+    let peak = (0..p.n_fluid).map(|i| p.v[i][0]).fold(f64::MIN, f64::max);
+    assert!(
+        peak < 0.25 * plug,
+        "no-slip peak {peak:.3e} m/s is not held below the plug's {plug:.3e}"
     );
 }

@@ -13,6 +13,9 @@
 //! - [`Crespo2007`] (`"dbc"`): dynamic boundary particles filling the kernel support,
 //!   which obey continuity and the equation of state but do not move (beyond their
 //!   wall's prescribed motion); the fluid sees the wall's own velocity.
+//! - [`Adami2012`] (`"adami2012"`): dummy particles filling the kernel support whose
+//!   pressure and velocity are extrapolated from the fluid at every evaluation of
+//!   the rates (no continuity of their own); no-slip or free-slip (`walls.slip`).
 //!
 //! Boundary particles integrate continuity and take their pressure from the equation
 //! of state, held at or above ρ0 so that walls never pull. A new model is one file
@@ -25,6 +28,7 @@ crate::registry::models! {
         monaghan1994::Monaghan1994 as Monaghan,
         reflective::Reflective as Reflective,
         crespo2007::Crespo2007 as Dbc,
+        adami2012::Adami2012 as Adami,
     }
 }
 
@@ -231,6 +235,13 @@ pub struct WallPass<'a, T: Real, const D: usize> {
     pub walls: &'a [Wall<T, D>],
     /// The body force per unit mass (gravity) \[m/s²\].
     pub body_force: Vector<T, D>,
+    /// Each wall's motion law, one per entry of `walls` ([`Motion::acceleration`]).
+    pub motions: &'a [Motion],
+    /// Simulated time of the state \[s\].
+    pub time: f64,
+    /// The case's `walls.slip`: whether the walls are free-slip for the viscous
+    /// terms (no-slip otherwise). Only models that extrapolate the velocity read it.
+    pub free_slip: bool,
     /// The equation of state (the depth-dependent stiffness reads `x[1]`).
     pub eos: Tait<T>,
     /// The boundary particles' densities, to set.
@@ -253,6 +264,38 @@ impl<T: Real, const D: usize> WallPass<'_, T, D> {
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.rho.is_empty()
+    }
+
+    /// Sets each boundary particle's density, pressure and velocity to what `f`
+    /// gives for it, `(ρ, p, v) = f(pass, b)`, on the solver's threads. Each particle
+    /// is set from the fluid alone, so the result is the same bits on any number of
+    /// threads. Inside `f` the output slices are empty (they are being written):
+    /// read the inputs only.
+    pub fn set_each<F>(mut self, f: F)
+    where
+        F: Fn(&Self, usize) -> (T, T, Vector<T, D>) + Sync,
+    {
+        use rayon::prelude::*;
+        let rho = std::mem::take(&mut self.rho);
+        let p = std::mem::take(&mut self.p);
+        let v = std::mem::take(&mut self.v);
+        let this = &self;
+        rho.par_iter_mut()
+            .zip(p.par_iter_mut())
+            .zip(v.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(b, ((rho, p), v))| (*rho, *p, *v) = f(this, b));
+    }
+
+    /// The acceleration of boundary particle `b`'s wall \[m/s²\]
+    /// ([`Motion::acceleration`] at [`Self::time`]).
+    pub fn wall_acceleration(&self, b: usize) -> Vector<T, D> {
+        let a = self
+            .motions
+            .get(usize::from(self.wall[b]))
+            .map_or([0.0; 3], |m| m.acceleration(self.time));
+        Vector::from_fn(|k, _| T::lit(a[k]))
     }
 
     /// The fluid neighbours `j` of boundary particle `b` within the kernel support

@@ -81,6 +81,20 @@ impl Motion {
         }
     }
 
+    /// The acceleration at time `t` \[m/s²\]: the slope of the table's segment that
+    /// holds `t` (0 before the first row, after the last and for a constant
+    /// velocity). At a breakpoint it is the slope of the segment that starts there.
+    pub fn acceleration(&self, t: f64) -> [f64; 3] {
+        let table = &self.table;
+        match table.iter().position(|&(tk, _)| tk > t) {
+            None | Some(0) => [0.0; 3],
+            Some(k) => {
+                let ((t0, v0), (t1, v1)) = (table[k - 1], table[k]);
+                std::array::from_fn(|a| (v1[a] - v0[a]) / (t1 - t0))
+            }
+        }
+    }
+
     /// How far the law has moved the wall by time `t` from `t = 0` \[m\]: the
     /// integral of [`Motion::velocity`], exact for the piecewise-linear table.
     pub fn displacement(&self, t: f64) -> [f64; 3] {
@@ -131,6 +145,15 @@ mod tests {
         );
         assert_eq!(m.velocity(0.3), [2.0, 3.0, 0.0]);
         assert_eq!(m.velocity(9.0), [2.0, 3.0, 0.0]);
+        assert_eq!(m.acceleration(0.05), [0.0; 3]);
+        for t in [0.1, 0.2] {
+            let a = m.acceleration(t);
+            assert!(
+                (a[0] - 10.0).abs() < 1e-9 && (a[1] - 10.0).abs() < 1e-9 && a[2] == 0.0,
+                "{a:?} at {t}"
+            );
+        }
+        assert_eq!(m.acceleration(0.3), [0.0; 3]);
         assert!(m.varies());
         assert!(!Motion::constant([1.0, 0.0, 0.0]).varies());
         // Held at 1 to 0.1 s, then up to 3 at 0.3 s (a mean of 2), then held.

@@ -125,6 +125,7 @@ impl Case {
                 lj_factor: 5.0,
                 lj_strength: shear.then_some(SHEAR_SOUND_SPEED * SHEAR_SOUND_SPEED),
                 beta_max: 1.5,
+                slip: super::SlipName::NoSlip,
             },
             time: Time {
                 end,

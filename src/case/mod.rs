@@ -808,6 +808,34 @@ pub struct Walls {
     pub lj_strength: Option<f64>,
     /// Morris cap on `1 + d_B / d_a`.
     pub beta_max: f64,
+    /// What the viscous terms see at a wall of a boundary model that extrapolates the
+    /// fluid's velocity (`adami2012`): `no_slip` (the default) or `free_slip`. Left
+    /// out of the serialised case when `no_slip`.
+    #[serde(
+        default = "SlipName::no_slip",
+        skip_serializing_if = "SlipName::is_no_slip"
+    )]
+    pub slip: SlipName,
+}
+
+names! {
+    /// The velocity condition at a wall (`walls.slip`), for `boundary = "adami2012"`.
+    pub enum SlipName {
+        /// The fluid is at rest on the wall (relative to it).
+        NoSlip => "no_slip",
+        /// No shear stress along the wall; only the normal velocity is held.
+        FreeSlip => "free_slip",
+    }
+}
+
+impl SlipName {
+    fn is_no_slip(&self) -> bool {
+        *self == Self::NoSlip
+    }
+
+    const fn no_slip() -> Self {
+        Self::NoSlip
+    }
 }
 
 /// Time span and step control.

@@ -1,6 +1,6 @@
 //! Range checks: every non-physical value is an error naming its key.
 
-use super::{Case, CaseError, Geometry, ProbeKind, ViscosityName, ViscousStepName};
+use super::{BoundaryName, Case, CaseError, Geometry, ProbeKind, ViscosityName, ViscousStepName};
 use std::fmt::Display;
 
 /// Checks one value: finite, and `ok` true, else `key: must be {rule} (got {value})`.
@@ -100,6 +100,16 @@ impl Case {
         }
         let beta_max = self.walls.beta_max;
         check("walls.beta_max", beta_max, beta_max >= 1.0, ">= 1")?;
+        if self.walls.slip == super::SlipName::FreeSlip && self.boundary != BoundaryName::Adami {
+            return Err(CaseError::invalid(
+                "walls.slip",
+                format!(
+                    "\"free_slip\" needs boundary = \"adami2012\", whose wall pass \
+                     extrapolates the velocity; boundary = \"{}\" is no-slip as built",
+                    self.boundary
+                ),
+            ));
+        }
 
         let t = &self.time;
         positive("time.end", t.end)?;
@@ -115,6 +125,14 @@ impl Case {
                 "in (0, 2], or 0 for none (0.5 is the tested value; 0 or the key left out gives the \
                  paper's step control)",
             )?;
+        }
+        if t.viscous_step == ViscousStepName::Implicit && self.boundary == BoundaryName::Adami {
+            return Err(CaseError::invalid(
+                "time.viscous_step",
+                "\"implicit\" is not built for boundary = \"adami2012\" (its matrix \
+                 would hold the wall velocities of the start of the step); use \
+                 \"explicit\", or boundary = \"morris\" or \"dbc\"",
+            ));
         }
         if t.viscous_step == ViscousStepName::Implicit && self.viscosity != ViscosityName::Laplacian
         {
@@ -260,7 +278,7 @@ impl Case {
             return Err(CaseError::invalid(
                 key("kind"),
                 "force probes sum the fluid's pair forces on a wall's particles, and \
-                 boundary = \"reflective\" has none; use morris, dbc or monaghan",
+                 boundary = \"reflective\" has none; use morris, dbc, monaghan or adami2012",
             ));
         }
         let names = crate::primitives::wall_names(self);

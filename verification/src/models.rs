@@ -2,12 +2,13 @@
 //! paper, run on the same problems and judged by the same metrics beside the
 //! paper's own combination.
 //!
-//! A [`Combination`] is a local acoustic step limit (`time.local_acoustic`) and a
-//! density-diffusion model (`[density_diffusion] kind`), applied on top of each
-//! problem's case. The metrics, one [`Row`] each:
+//! A [`Combination`] is a local acoustic step limit (`time.local_acoustic`), a
+//! density-diffusion model (`[density_diffusion] kind`) and optionally a wall model
+//! (`boundary`, in place of the problem's own), applied on top of each problem's
+//! case. The metrics, one [`Row`] each:
 //! - `row_mode_percent`: a 3-D tank at rest (0.12 × 0.04 × 0.10 m, 0.08 m of water,
-//!   12 particles across the depth, Morris walls), after [`ROW_MODE_END`] s (0.3 s
-//!   with `--quick`): the largest over the lattice rows `k` (fluid particles with
+//!   12 particles across the depth, Morris walls unless the combination names its
+//!   own), after [`ROW_MODE_END`] s (0.3 s with `--quick`): the largest over the lattice rows `k` (fluid particles with
 //!   `k dx ≤ y < (k+1) dx`, surface particles left out: the paper's treatment holds
 //!   their pressure at 0) of `|p̄_k − ρ0 g (H − ȳ_k)| / (ρ0 g H)`, in percent;
 //! - `hydrostatic_drift_percent`: the shipped 2-D tank after [`DRIFT_END`] s (2 s
@@ -22,8 +23,9 @@
 //! - `experiment_mean_distance_mm_<t>s`: the mean distance of Jánosi et al.'s
 //!   photographed surfaces (0.038 m layer) to the simulated one at each measured
 //!   time up to 0.406 s, as [`crate::dam_break::compare`] measures it (same preset);
-//! - `film_l2_percent_<n>`: the film down the inclined plane with Morris walls at
-//!   900 particles (and 4 900 without `--quick`), the L2 error of [`crate::film`];
+//! - `film_l2_percent_<n>`: the film down the inclined plane with Morris walls (or
+//!   the combination's) at 900 particles (and 4 900 without `--quick`), the L2 error
+//!   of [`crate::film`];
 //! - `cost_ratio`: the combination's solver time per step over all its runs, over
 //!   the paper's (the runs share the cores, so this is a rough ratio);
 //!   `time_ratio` the same for the total solver time.
@@ -34,7 +36,7 @@
 use crate::dam_break::{self, EXPERIMENT_LAYER, PAPER_LAYER};
 use crate::{film, hydrostatic, jobs, lobovsky};
 use serde::Serialize;
-use sphlab::case::{Case, CaseError, HYDROSTATIC_2D, HYDROSTATIC_3D};
+use sphlab::case::{BoundaryName, Case, CaseError, HYDROSTATIC_2D, HYDROSTATIC_3D};
 use sphlab::diffusion::DensityDiffusionName;
 use sphlab::run::{drive, RunError};
 
@@ -54,29 +56,41 @@ pub struct Combination {
     pub local_acoustic: Option<f64>,
     /// `[density_diffusion] kind`.
     pub diffusion: DensityDiffusionName,
+    /// `boundary`, in place of each problem's own walls; none keeps them.
+    pub boundary: Option<BoundaryName>,
 }
 
 /// The paper's combination and those beyond it.
-pub const COMBINATIONS: [Combination; 4] = [
+pub const COMBINATIONS: [Combination; 5] = [
     Combination {
         name: "paper",
         local_acoustic: None,
         diffusion: DensityDiffusionName::None,
+        boundary: None,
     },
     Combination {
         name: "local_acoustic",
         local_acoustic: Some(0.5),
         diffusion: DensityDiffusionName::None,
+        boundary: None,
     },
     Combination {
         name: "local_acoustic+molteni2009",
         local_acoustic: Some(0.5),
         diffusion: DensityDiffusionName::Molteni2009,
+        boundary: None,
     },
     Combination {
         name: "local_acoustic+fourtakas2019",
         local_acoustic: Some(0.5),
         diffusion: DensityDiffusionName::Fourtakas2019,
+        boundary: None,
+    },
+    Combination {
+        name: "local_acoustic+adami2012",
+        local_acoustic: Some(0.5),
+        diffusion: DensityDiffusionName::None,
+        boundary: Some(BoundaryName::Adami),
     },
 ];
 
@@ -85,6 +99,9 @@ impl Combination {
     pub fn apply(&self, case: &mut Case) {
         case.time.local_acoustic = self.local_acoustic;
         case.density_diffusion.kind = self.diffusion;
+        if let Some(boundary) = self.boundary {
+            case.boundary = boundary;
+        }
     }
 }
 
