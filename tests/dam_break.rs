@@ -1,6 +1,7 @@
 //! Guards the start of the coarse wet-bed dam break (SPEC §8; 35 particles across the
-//! 0.15 m reservoir) with Morris, Monaghan, reflective and DBC walls, to t = 0.12 s, when the
-//! gate (lifted at 1.5 m/s) has cleared the reservoir surface by 0.03 m:
+//! 0.15 m reservoir) with Morris, Monaghan, reflective, DBC and Adami walls, to
+//! t = 0.12 s, when the gate (lifted at 1.5 m/s) has cleared the reservoir surface by
+//! 0.03 m:
 //! - no step fails (no divergence) and no fluid speed reaches the sound speed c0;
 //! - no fluid particle leaves the tank;
 //! - the bore front (the farthest fluid above the downstream layer) is downstream of
@@ -10,7 +11,9 @@
 //!   initial reservoir depth + 2 dx. Such a particle can only have been carried up
 //!   by the gate (by wall tension, or by the no-slip extrapolation pulling it along).
 
-use sphlab::boundary::{BoundaryModel, Crespo2007, Monaghan1994, Morris1997, Reflective};
+use sphlab::boundary::{
+    Adami2012, BoundaryModel, Crespo2007, Monaghan1994, Morris1997, Reflective,
+};
 use sphlab::case::{Case, DAM_BREAK_WET_BED};
 use sphlab::kernel::CubicSpline;
 use sphlab::setup::build_solver;
@@ -125,4 +128,9 @@ fn coarse_dam_break_with_reflective_walls() {
 #[test]
 fn coarse_dam_break_with_dbc_walls() {
     check_dam_break::<Crespo2007>();
+}
+
+#[test]
+fn coarse_dam_break_with_adami2012_walls() {
+    check_dam_break::<Adami2012>();
 }

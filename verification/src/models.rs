@@ -8,9 +8,10 @@
 //! case. The metrics, one [`Row`] each:
 //! - `row_mode_percent`: a 3-D tank at rest (0.12 × 0.04 × 0.10 m, 0.08 m of water,
 //!   12 particles across the depth, Morris walls unless the combination names its
-//!   own), after [`ROW_MODE_END`] s (0.3 s with `--quick`): the largest over the lattice rows `k` (fluid particles with
-//!   `k dx ≤ y < (k+1) dx`, surface particles left out: the paper's treatment holds
-//!   their pressure at 0) of `|p̄_k − ρ0 g (H − ȳ_k)| / (ρ0 g H)`, in percent;
+//!   own), after [`ROW_MODE_END`] s (0.3 s with `--quick`): the largest over the
+//!   lattice rows `k` (fluid particles with `k dx ≤ y < (k+1) dx`, surface
+//!   particles left out: the paper's treatment holds their pressure at 0) of
+//!   `|p̄_k − ρ0 g (H − ȳ_k)| / (ρ0 g H)`, in percent;
 //! - `hydrostatic_drift_percent`: the shipped 2-D tank after [`DRIFT_END`] s (2 s
 //!   with `--quick`), the mid-depth pressure's distance from `ρ0 g (H − y)` as
 //!   [`crate::hydrostatic`] measures it;

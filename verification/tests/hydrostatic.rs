@@ -66,3 +66,11 @@ fn tank_3d_f32() {
 fn tank_2d_f64_dbc() {
     check(2, "f64", "dbc");
 }
+
+/// The 2-D tank with Adami et al. (2012) walls (`boundary = "adami2012"`): the wall
+/// particles take the fluid's pressure carried across the wall by the hydrostatic
+/// gradient, so the bulk must meet the same targets.
+#[test]
+fn tank_2d_f64_adami2012() {
+    check(2, "f64", "adami2012");
+}

@@ -373,13 +373,15 @@ fn main() -> ExitCode {
         }
         Study::Hydrostatic { out } => {
             let mut rows = Vec::new();
-            // The shipped tanks (Morris walls), then the 2-D f64 tank with DBC.
+            // The shipped tanks (Morris walls), then the 2-D f64 tank with DBC and
+            // with Adami walls.
             let plan = [
                 (2, "f32", "morris"),
                 (2, "f64", "morris"),
                 (3, "f32", "morris"),
                 (3, "f64", "morris"),
                 (2, "f64", "dbc"),
+                (2, "f64", "adami2012"),
             ];
             for (dimension, precision, walls) in plan {
                 eprintln!("verify: hydrostatic {dimension}-D {precision} {walls} walls ...");
