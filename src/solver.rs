@@ -604,6 +604,10 @@ pub struct Solver<T: Real, const D: usize, K, B> {
     pub motions: Vec<Motion>,
     /// The walls that have left the run, in the order they left.
     pub removals: Vec<Removal>,
+    // Each wall's acceleration at the time of the latest wall pass, filled from
+    // `motions` once per pass (scratch, reused; not part of a checkpoint).
+    #[serde(skip)]
+    wall_accelerations: Vec<Vector<T, D>>,
     /// Physical parameters.
     pub physics: Physics<T, D>,
     /// Viscosity operator.
@@ -742,6 +746,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             particles,
             walls,
             motions,
+            wall_accelerations: Vec::new(),
             removals: Vec::new(),
             physics,
             viscosity,
@@ -997,6 +1002,12 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
     /// The boundary model's wall pass ([`BoundaryModel::wall_pass`]) on the current
     /// lists, then the walls' sound speeds from the densities it set.
     fn wall_pass(&mut self) {
+        let time = self.time;
+        self.wall_accelerations.clear();
+        self.wall_accelerations.extend(self.motions.iter().map(|m| {
+            let a = m.acceleration(time);
+            Vector::from_fn(|k, _| T::lit(a[k]))
+        }));
         let p = &mut self.particles;
         let n_fluid = p.n_fluid;
         let (fluid_v, v) = p.v.split_at_mut(n_fluid);
@@ -1016,8 +1027,7 @@ impl<T: Real, const D: usize, K: Kernel, B: BoundaryModel> Solver<T, D, K, B> {
             depth: &p.depth[n_fluid..],
             walls: &self.walls,
             body_force: self.physics.body_force,
-            motions: &self.motions,
-            time: self.time,
+            accelerations: &self.wall_accelerations,
             free_slip: self.free_slip,
             eos,
             rho,

@@ -235,10 +235,9 @@ pub struct WallPass<'a, T: Real, const D: usize> {
     pub walls: &'a [Wall<T, D>],
     /// The body force per unit mass (gravity) \[m/s²\].
     pub body_force: Vector<T, D>,
-    /// Each wall's motion law, one per entry of `walls` ([`Motion::acceleration`]).
-    pub motions: &'a [Motion],
-    /// Simulated time of the state \[s\].
-    pub time: f64,
+    /// Each wall's acceleration at the state's time \[m/s²\], one per entry of
+    /// `walls` ([`Motion::acceleration`]).
+    pub accelerations: &'a [Vector<T, D>],
     /// The case's `walls.slip`: whether the walls are free-slip for the viscous
     /// terms (no-slip otherwise). Only models that extrapolate the velocity read it.
     pub free_slip: bool,
@@ -289,13 +288,12 @@ impl<T: Real, const D: usize> WallPass<'_, T, D> {
     }
 
     /// The acceleration of boundary particle `b`'s wall \[m/s²\]
-    /// ([`Motion::acceleration`] at [`Self::time`]).
+    /// ([`Self::accelerations`]).
     pub fn wall_acceleration(&self, b: usize) -> Vector<T, D> {
-        let a = self
-            .motions
+        self.accelerations
             .get(usize::from(self.wall[b]))
-            .map_or([0.0; 3], |m| m.acceleration(self.time));
-        Vector::from_fn(|k, _| T::lit(a[k]))
+            .copied()
+            .unwrap_or_else(Vector::zeros)
     }
 
     /// The fluid neighbours `j` of boundary particle `b` within the kernel support
